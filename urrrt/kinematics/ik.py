@@ -47,38 +47,48 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from urrrt.errors import IKError, UnreachablePose
-from urrrt.kinematics.robot import Robot
+from urrrt.kinematics.ik_kernel import (
+    DEDUP_TOL,
+    FK_TOL,
+    LIMIT_SLACK,
+    SINGULAR_TOL,
+    IKOut,
+    IKPack,
+    chain_fk,
+    make_out,
+    solve_batch,
+)
+from urrrt.kinematics.robot import Robot, joint_axis_local
 from urrrt.transforms import rigid_inverse, wrap_angle
+
+__all__ = [
+    "DEDUP_TOL",
+    "FK_TOL",
+    "PATTERN_TOL",
+    "ROTATION_TOL",
+    "SINGULAR_TOL",
+    "IKBatch",
+    "URGeometry",
+    "ik",
+    "ik_batch",
+    "ik_or_raise",
+    "nearest_ik",
+    "ur_geometry",
+]
 
 log = logging.getLogger(__name__)
 
-#: Acceptance tolerance of the FK check of every solution: position m, rotation rad.
-FK_TOL = 1e-9
 #: Geometric tolerance (m, and rad for directions) for recognising the UR axis pattern.
 PATTERN_TOL = 1e-6
-#: |sin theta5| (and planar radius, m) below which the wrist (shoulder) is treated as singular.
-SINGULAR_TOL = 1e-9
-#: Two solutions closer than this (max joint difference, rad, modulo 2 pi) are one.
-DEDUP_TOL = 1e-7
 #: A pose matrix whose rotation part is further than this from SO(3) is rejected.
 ROTATION_TOL = 1e-6
+#: Largest difference (m) between the URDF joint chain the kernel evaluates and Pinocchio FK.
+CHAIN_TOL = 1e-12
 
-#: Relative closeness to 1 of |sin| or |cos| arguments at which a branch pair is snapped
-#: onto its singular value; the pose error this causes is < 1e-12 m.
-_SNAP = 1e-12
 _ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
 _TWO_PI = 2.0 * math.pi
-#: A branch whose Pinocchio FK misses the target by more than _POLISH_FROM (m or rad) but
-#: less than _POLISH_UPTO is refined by Gauss-Newton steps on the URDF model.  URDFs whose
-#: joint frames are UR-aligned only to ~3e-10 rad (Universal Robots' e-Series files write
-#: pi/2 as 1.570796327) differ from their DH model by ~1e-9, which near a wrist singularity
-#: moves the closed-form joints by ~1e-7 rad; the steps bring them to the URDF's solution.
-_POLISH_FROM = 1e-13
-_POLISH_UPTO = 1e-6
-_POLISH_STEPS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,14 +156,6 @@ def _dh(theta: np.ndarray | float, d: float, a: float, alpha: float) -> np.ndarr
     T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
     T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
     T[..., 3, 3] = 1.0
-    return T
-
-
-def _dh_inv(theta: np.ndarray, d: float, a: float, alpha: float) -> np.ndarray:
-    """Inverse of :func:`_dh`: rotation transposed, translation -(a, d sin alpha, d cos alpha)."""
-    T = _dh(theta, d, a, alpha)
-    T[..., :3, :3] = np.swapaxes(T[..., :3, :3], -1, -2).copy()
-    T[..., :3, 3] = (-a, -d * math.sin(alpha), -d * math.cos(alpha))
     return T
 
 
@@ -306,220 +308,200 @@ def ur_geometry(robot: Robot) -> URGeometry:
         IKError: the arm does not have the UR axis pattern (say which axes break it), or
             the derived DH model does not reproduce the URDF FK to 1e-9.
     """
+    return _entry(robot)[0]
+
+
+def _entry(robot: Robot) -> tuple[URGeometry, IKPack]:
+    """(geometry, the kernel's pack of the arm), built once per robot."""
     entry = _CACHE.get(robot)
     if entry is None:
         geom = _derive_geometry(robot)
-        entry = (
-            geom,
-            robot.model.createData(),
-            rigid_inverse(robot.T_root_base_link @ geom.T_base_link_dh0),
-            rigid_inverse(geom.T_dh6_tool0),
-            robot.model.getFrameId("tool0"),
-        )
+        entry = (geom, _pack(robot, geom))
         _CACHE[robot] = entry
-        log.debug("UR geometry of %s: %s", robot.name, entry[0])
-    return entry[0]
+        log.debug("UR geometry of %s: %s", robot.name, geom)
+    return entry
 
 
-def _entry(robot: Robot) -> tuple[URGeometry, pin.Data, np.ndarray, np.ndarray, int]:
-    """(geometry, private pinocchio Data, T_dh0_root, T_tool0_dh6, tool0 frame id)."""
-    ur_geometry(robot)
-    return _CACHE[robot]
+def _pack(robot: Robot, geom: URGeometry) -> IKPack:
+    """The arm as the IK kernel reads it: DH model, URDF joint chain, limits.
+
+    Raises:
+        IKError: the Pinocchio model is not one chain of 6 joints in configuration order
+            ending in tool0, or the chain disagrees with Pinocchio FK.
+    """
+    model = robot.model
+    placements = np.empty((7, 4, 4))
+    axes = np.empty((6, 3))
+    for i in range(1, 7):
+        if model.parents[i] != i - 1 or model.joints[i].idx_q != i - 1:
+            raise IKError(f"analytic IK needs a serial chain of 6 joints in configuration order; "
+                          f"joint {model.names[i]!r} hangs on joint {model.parents[i]}")
+        placements[i - 1] = model.jointPlacements[i].homogeneous
+        axes[i - 1] = joint_axis_local(model, i)
+    tool0 = model.frames[model.getFrameId("tool0")]
+    if tool0.parentJoint != 6:
+        raise IKError(f"analytic IK needs tool0 on the last joint, but it moves with joint "
+                      f"{model.names[tool0.parentJoint]!r}")
+    placements[6] = tool0.placement.homogeneous
+    pack = IKPack(
+        np.array([geom.d1, geom.a2, geom.a3, geom.d4, geom.d5, geom.d6]),
+        rigid_inverse(robot.T_root_base_link @ geom.T_base_link_dh0),
+        rigid_inverse(geom.T_dh6_tool0),
+        np.array(geom.joint_sign, dtype=float),
+        np.array(geom.joint_offset, dtype=float),
+        placements,
+        axes,
+        np.array(robot.q_lower, dtype=float),
+        np.array(robot.q_upper, dtype=float),
+    )
+    rng = np.random.default_rng(54321)  # fixed: a deterministic self-check, not sampling
+    frames = np.empty((7, 4, 4))
+    for q in rng.uniform(-math.pi, math.pi, size=(5, 6)):
+        chain_fk(pack, q, frames)
+        gap = float(np.max(np.abs(frames[6] - robot.fk(q))))
+        if gap > CHAIN_TOL:
+            raise IKError(f"the URDF joint chain of {robot.name} differs from Pinocchio FK by "
+                          f"{gap:.3g} m; analytic IK cannot verify its solutions")
+    for arr in pack:
+        arr.setflags(write=False)
+    return pack
 
 
 # ------------------------------------------------------------------------ solver
-def _check_pose(T: np.ndarray) -> np.ndarray:
-    """Validate a (4, 4) pose; return it with its rotation projected onto SO(3)."""
+def _check_poses(T_root_tool0: np.ndarray) -> np.ndarray:
+    """Validate an (N, 4, 4) stack of poses; return a copy with rotations projected onto SO(3)."""
     try:
-        T = np.array(T, dtype=float)
+        T = np.array(T_root_tool0, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise IKError(f"target poses must be (4, 4) arrays of numbers: {exc}") from exc
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        raise IKError(f"ik_batch needs an (N, 4, 4) stack of homogeneous matrices, got shape "
+                      f"{T.shape}")
+    finite = np.all(np.isfinite(T), axis=(1, 2))
+    if not np.all(finite):
+        raise IKError(f"target pose {int(np.argmin(finite))} contains NaN or inf; pass finite "
+                      "(4, 4) matrices")
+    last = np.max(np.abs(T[:, 3] - (0.0, 0.0, 0.0, 1.0)), axis=1)
+    if np.any(last > ROTATION_TOL):
+        i = int(np.argmax(last > ROTATION_TOL))
+        raise IKError(f"the last row of target pose {i} must be [0, 0, 0, 1], got {T[i, 3]}")
+    R = T[:, :3, :3]
+    ortho = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = (ortho > ROTATION_TOL) | (det < 0.0)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise IKError(
+            f"the rotation part of target pose {i} is not a rotation (max |R^T R - I| = "
+            f"{ortho[i]:.3g}, det = {det[i]:.3g}); build it from a rotation, e.g. "
+            "scipy.spatial.transform.Rotation.from_euler(...).as_matrix()"
+        )
+    fix = ortho > 1e-14
+    if np.any(fix):
+        U, _, Vt = np.linalg.svd(R[fix])
+        T[fix, :3, :3] = U @ Vt
+    T[:, 3] = (0.0, 0.0, 0.0, 1.0)
+    return T
+
+
+def _check_pose(T_root_tool0: np.ndarray) -> np.ndarray:
+    """Validate one (4, 4) pose (see :func:`_check_poses`); returns it as a (1, 4, 4) stack."""
+    try:
+        T = np.array(T_root_tool0, dtype=float)
     except (TypeError, ValueError) as exc:
         raise IKError(f"the target pose must be a (4, 4) array of numbers: {exc}") from exc
     if T.shape != (4, 4):
         raise IKError(f"the target pose must be a (4, 4) homogeneous matrix, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
-        raise IKError("the target pose contains NaN or inf; pass a finite (4, 4) matrix")
-    if np.max(np.abs(T[3] - (0.0, 0.0, 0.0, 1.0))) > ROTATION_TOL:
-        raise IKError(f"the last row of the target pose must be [0, 0, 0, 1], got {T[3]}")
-    R = T[:3, :3]
-    ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
-    if ortho > ROTATION_TOL or np.linalg.det(R) < 0.0:
-        raise IKError(
-            f"the rotation part of the target pose is not a rotation (max |R^T R - I| = "
-            f"{ortho:.3g}, det = {np.linalg.det(R):.3g}); build it from a rotation, e.g. "
-            "scipy.spatial.transform.Rotation.from_euler(...).as_matrix()"
-        )
-    if ortho > 1e-14:
-        U, _, Vt = np.linalg.svd(R)
-        T[:3, :3] = U @ Vt
-    T[3] = (0.0, 0.0, 0.0, 1.0)
-    return T
+    return _check_poses(T[None])
+
+
+def _solve(robot: Robot, T_root_tool0: np.ndarray, q_ref: np.ndarray | None) -> IKOut:
+    """Kernel results for validated (N, 4, 4) poses; q_ref None, (6,) or (N, 6) rad."""
+    _, pack = _entry(robot)
+    n = len(T_root_tool0)
+    if q_ref is None:
+        ref = np.zeros((1, 6))
+    else:
+        ref = np.array(q_ref, dtype=float)
+        ref = ref.reshape(1, -1) if ref.ndim < 2 else ref
+        if ref.shape not in ((1, 6), (n, 6)) or not np.all(np.isfinite(ref)):
+            raise IKError(f"q_ref must be 6 finite joint angles in rad (or one row of 6 per "
+                          f"pose), got {q_ref!r}")
+    out = make_out(n)
+    solve_batch(pack, T_root_tool0, ref, out)
+    return out
 
 
 @dataclass(frozen=True)
-class _Candidates:
-    """Raw closed-form branches (DH angles) and why branches dropped out."""
+class IKBatch:
+    """Every IK solution of N flange poses, one slot per closed-form branch.
 
-    theta: np.ndarray  # (k, 6) rad, DH angles of the branches that exist
-    wrist_radius: float  # distance of p05 from the base axis, m
-    planar_distance: np.ndarray  # (4,) shoulder -> wrist-1 axis distance per (theta1, theta5), m
+    Slot ``4 * shoulder + 2 * wrist + elbow`` (each 0 or 1) always holds the same
+    branch, see :mod:`urrrt.kinematics.ik_kernel`; the valid slots of pose i, in
+    order, are ``ik(robot, T[i])``.
 
-
-def _candidates(g: URGeometry, T_dh0_dh6: np.ndarray, theta_ref: np.ndarray) -> _Candidates:
-    """All closed-form branches for a DH-frame target (Hawkins 2013), vectorised."""
-    R = T_dh0_dh6[:3, :3]
-    p06 = T_dh0_dh6[:3, 3]
-    p05 = p06 - g.d6 * R[:, 2]
-    r = math.hypot(p05[0], p05[1])
-    empty = np.zeros((0, 6))
-    if r < abs(g.d4) - SINGULAR_TOL:
-        return _Candidates(empty, r, np.full(4, math.nan))
-    if r < SINGULAR_TOL:  # d4 = 0 and p05 on the base axis: theta1 free, keep the reference
-        theta1 = np.array([theta_ref[0], theta_ref[0] + math.pi])
-    else:
-        phi = math.atan2(p05[1], p05[0])
-        ratio = g.d4 / r
-        if abs(ratio) > 1.0 - _SNAP:  # shoulder singular: one branch (merged below)
-            ratio = math.copysign(1.0, ratio)
-        alpha = math.asin(ratio)
-        theta1 = np.array([phi + alpha, phi + math.pi - alpha])
-    # theta5 from z6 . z1 = cos(theta5); z1 = (s1, -c1, 0) in frame 0.
-    s1, c1 = np.sin(theta1), np.cos(theta1)
-    z1 = np.stack([s1, -c1, np.zeros(2)], axis=1)  # (2, 3)
-    w = z1 @ R  # (2, 3): z1 in frame 6 = (s5 c6, -s5 s6, c5)
-    s5_abs = np.hypot(w[:, 0], w[:, 1])
-    sgn = np.array([1.0, -1.0])
-    theta1 = np.repeat(theta1, 2)  # (4,) branches (theta1, +-theta5)
-    w = np.repeat(w, 2, axis=0)
-    s5 = np.repeat(s5_abs, 2) * np.tile(sgn, 2)
-    singular = np.abs(s5) < SINGULAR_TOL
-    s5 = np.where(singular, 0.0, s5)
-    theta5 = np.arctan2(s5, w[:, 2])
-    sign5 = np.sign(s5)
-    theta6 = np.where(singular, theta_ref[5], np.arctan2(-w[:, 1] * sign5, w[:, 0] * sign5))
-    # Planar 2R problem in frame 1: T14 = inv(A1) T06 inv(A6) inv(A5).
-    T14 = (
-        _dh_inv(theta1, g.d1, 0.0, _ALPHA[0])
-        @ T_dh0_dh6
-        @ _dh_inv(theta6, g.d6, 0.0, _ALPHA[5])
-        @ _dh_inv(theta5, g.d5, 0.0, _ALPHA[4])
-    )
-    x, y = T14[:, 0, 3], T14[:, 1, 3]
-    theta234 = np.arctan2(T14[:, 1, 0], T14[:, 0, 0])
-    dist2 = x * x + y * y
-    D = (dist2 - g.a2 * g.a2 - g.a3 * g.a3) / (2.0 * g.a2 * g.a3)
-    ok = np.abs(D) <= 1.0 + _SNAP
-    D = np.where(np.abs(D) > 1.0 - _SNAP, np.sign(D), D)  # elbow singular: merged below
-    s3 = np.sqrt(1.0 - D * D)
-    # 8 branches: (theta1, theta5) x (+-theta3)
-    rep = lambda v: np.repeat(v, 2)  # noqa: E731
-    s3 = rep(s3) * np.tile(sgn, 4)
-    D8, x8, y8 = rep(D), rep(x), rep(y)
-    theta3 = np.arctan2(s3, D8)
-    theta2 = np.arctan2(y8, x8) - np.arctan2(g.a3 * s3, g.a2 + g.a3 * D8)
-    theta4 = rep(theta234) - theta2 - theta3
-    theta = np.stack([rep(theta1), theta2, theta3, theta4, rep(theta5), rep(theta6)], axis=1)
-    return _Candidates(theta[rep(ok)], r, np.sqrt(dist2))
-
-
-_STRICTLY_LOWER = np.tril(np.ones((8, 8), dtype=bool), k=-1)
-_STRICTLY_LOWER.setflags(write=False)
-
-
-def _dedup(Q: np.ndarray) -> np.ndarray:
-    """Drop rows equal (modulo 2 pi, within DEDUP_TOL rad) to an earlier row."""
-    if len(Q) < 2:
-        return Q
-    k = len(Q)
-    diff = np.abs(wrap_angle(Q[:, None, :] - Q[None, :, :])).max(axis=2)
-    if k <= 8:
-        earlier = _STRICTLY_LOWER[:k, :k]
-    else:
-        earlier = np.tril(np.ones((k, k), dtype=bool), k=-1)
-    same_as_earlier = ((diff < DEDUP_TOL) & earlier).any(axis=1)
-    return Q[~same_as_earlier]
-
-
-def _into_limits(robot: Robot, Q: np.ndarray, include_2pi: bool) -> np.ndarray:
-    """Shift each (k, 6) solution by multiples of 2 pi into the joint limits.
-
-    Without include_2pi one representative per solution: the one in [-pi, pi) when the
-    limits allow it, else the allowed one nearest to it.  With include_2pi every
-    representative inside the limits.  Solutions with a joint that fits nowhere drop.
+    Attributes:
+        q: (N, 8, 6) joint angles inside the limits, rad; NaN where ``valid`` is False.
+        valid: (N, 8) True where the branch exists, passed the FK check, is not a
+            duplicate (singular poses) of an earlier slot and fits the joint limits.
     """
-    lo, hi = robot.q_lower - 1e-12, robot.q_upper + 1e-12
+
+    q: np.ndarray
+    valid: np.ndarray
+
+    @property
+    def count(self) -> np.ndarray:
+        """(N,) number of solutions of each pose."""
+        return self.valid.sum(axis=1)
+
+    def solutions(self, i: int) -> np.ndarray:
+        """(k, 6) solutions of pose i, rad, in :func:`ik` order."""
+        return self.q[i][self.valid[i]]
+
+
+def ik_batch(robot: Robot, T_root_tool0: np.ndarray, *, q_ref: np.ndarray | None = None
+             ) -> IKBatch:
+    """All closed-form IK solutions of N flange poses at once (compiled).
+
+    The same solutions, checks and tolerances as :func:`ik` (which is this with N = 1),
+    at a few microseconds per pose.
+
+    Args:
+        robot: a UR-type arm (see :func:`ur_geometry`).
+        T_root_tool0: (N, 4, 4) target poses of tool0 in the robot's root frame (the
+            frame of :meth:`Robot.fk`; base_link for the stock arms), m.
+        q_ref: (6,) or (N, 6) rad, used only at singular poses (see :func:`ik`).
+
+    Returns:
+        :class:`IKBatch` with (N, 8, 6) solutions and their (N, 8) validity.
+
+    Raises:
+        IKError: a pose is malformed (the message gives its index) or the arm is not
+            UR-type.
+    """
+    out = _solve(robot, _check_poses(T_root_tool0), q_ref)
+    return IKBatch(out.q, out.valid)
+
+
+def _all_copies(robot: Robot, Q: np.ndarray) -> np.ndarray:
+    """Every representative ``Q + 2 pi n`` of the (k, 6) solutions inside the joint limits.
+
+    Ordered by (n6, n5, ..., n1, solution); solutions with a joint that fits nowhere drop.
+    """
+    lo, hi = robot.q_lower - LIMIT_SLACK, robot.q_upper + LIMIT_SLACK
     n_lo = np.ceil((lo - Q) / _TWO_PI)
     n_hi = np.floor((hi - Q) / _TWO_PI)
     fits = np.all(n_lo <= n_hi, axis=1)
     Q, n_lo, n_hi = Q[fits], n_lo[fits], n_hi[fits]
-    if not include_2pi:
-        return np.clip(Q + _TWO_PI * np.clip(0.0, n_lo, n_hi), robot.q_lower, robot.q_upper)
-    for k in range(6):
-        parts, lows, highs = [], [], []
-        for n in range(int(n_lo[:, k].min(initial=0)), int(n_hi[:, k].max(initial=0)) + 1):
-            sel = (n_lo[:, k] <= n) & (n <= n_hi[:, k])
-            Qn = Q[sel].copy()
-            Qn[:, k] += _TWO_PI * n
-            parts.append(Qn)
-            lows.append(n_lo[sel])
-            highs.append(n_hi[sel])
-        Q, n_lo, n_hi = np.concatenate(parts), np.concatenate(lows), np.concatenate(highs)
-    return np.clip(Q, robot.q_lower, robot.q_upper)
-
-
-def _polish(
-    model: pin.Model, data: pin.Data, fid: int, q: np.ndarray, target: pin.SE3, keep_last: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Newton steps on the URDF model from q (6,) rad toward ``target`` (root frame).
-
-    Returns the refined q (rad) and its (4, 4) FK pose (m).  With keep_last, joint 6 is
-    not moved (the least-squares step uses joints 1-5 only).
-    """
-    cols = 5 if keep_last else 6
-    q = q.copy()
-    for step in range(_POLISH_STEPS + 1):
-        pin.forwardKinematics(model, data, q)
-        M = pin.updateFramePlacement(model, data, fid)
-        twist = pin.log6(M.actInv(target)).vector  # LOCAL error, linear first
-        if step == _POLISH_STEPS or np.max(np.abs(twist)) < _POLISH_FROM:
-            break
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)[:, :cols]
-        # normal equations: exact for the full 6x6 step, least squares with joint 6 held
-        q[:cols] += np.linalg.solve(J.T @ J, J.T @ twist)
-    return q, M.homogeneous.copy()
-
-
-def _solve(robot: Robot, T_root_tool0: np.ndarray, q_ref: np.ndarray | None):
-    """Verified solutions in [-pi, pi)^6 (before limits) and the raw candidates."""
-    T = _check_pose(T_root_tool0)
-    g, data, T_dh0_root, T_tool0_dh6, fid = _entry(robot)
-    if q_ref is None:
-        q_ref = np.zeros(6)
-    else:
-        q_ref = np.asarray(q_ref, dtype=float).reshape(-1)
-        if q_ref.shape != (6,) or not np.all(np.isfinite(q_ref)):
-            raise IKError(f"q_ref must be 6 finite joint angles in rad, got {q_ref!r}")
-    T_dh0_dh6 = T_dh0_root @ T @ T_tool0_dh6
-    cand = _candidates(g, T_dh0_dh6, g.theta(q_ref))
-    Q = wrap_angle(g.q_of_theta(cand.theta))
-    model = robot.model
-    T_fk = np.empty((len(Q), 4, 4))
-    for i, q in enumerate(Q):
-        pin.forwardKinematics(model, data, q)
-        T_fk[i] = pin.updateFramePlacement(model, data, fid).homogeneous
-    dp, dr = _pose_errors(T_fk, T)
-    err = np.maximum(dp, dr)
-    target = pin.SE3(T[:3, :3], T[:3, 3])
-    for k in np.flatnonzero((err > _POLISH_FROM) & (err < _POLISH_UPTO)):
-        # at a wrist singularity joint 6 stays where the solver put it (q_ref[5])
-        keep_last = abs(math.sin(cand.theta[k, 4])) < SINGULAR_TOL
-        q_k, T_k = _polish(model, data, fid, Q[k], target, keep_last)
-        dp_k, dr_k = _pose_errors(T_k, T)
-        if max(dp_k, dr_k) < err[k]:
-            Q[k], dp[k], dr[k] = q_k, dp_k, dr_k
-    good = (dp <= FK_TOL) & (dr <= FK_TOL)
-    if not np.all(good):
-        log.debug("IK branches rejected by the FK check: %s (m), %s (rad)", dp[~good], dr[~good])
-    return _dedup(Q[good]), cand
+    if not len(Q):
+        return np.zeros((0, 6))
+    span = (n_hi - n_lo).astype(int)
+    grid = np.stack(np.meshgrid(*[np.arange(m + 1) for m in span.max(axis=0)], indexing="ij"),
+                    axis=-1).reshape(-1, 6)
+    rows, cells = np.nonzero(np.all(grid[None] <= span[:, None], axis=2))
+    n = n_lo[rows] + grid[cells]
+    order = np.lexsort((rows, *n.T))
+    return np.clip((Q[rows] + _TWO_PI * n)[order], robot.q_lower, robot.q_upper)
 
 
 def ik(
@@ -532,8 +514,8 @@ def ik(
     """All closed-form IK solutions of a flange pose, inside the joint limits.
 
     Up to 8 solutions for a generic pose (2 shoulder x 2 wrist x 2 elbow branches),
-    each checked by Pinocchio FK to ``FK_TOL`` (1e-9 m and 1e-9 rad) and duplicates
-    (singular poses) merged.
+    each checked by FK of the URDF joint chain to ``FK_TOL`` (1e-9 m and 1e-9 rad)
+    and duplicates (singular poses) merged.
 
     Args:
         robot: a UR-type arm (see :func:`ur_geometry`).
@@ -554,8 +536,37 @@ def ik(
     Raises:
         IKError: T is malformed or the arm is not UR-type.
     """
-    Q, _ = _solve(robot, T_root_tool0, q_ref)
-    return _into_limits(robot, Q, include_2pi)
+    out = _solve(robot, _check_pose(T_root_tool0), q_ref)
+    if include_2pi:
+        return _all_copies(robot, out.q_raw[0][out.solved[0]])
+    return out.q[0][out.valid[0]]
+
+
+def _raise_unreachable(robot: Robot, out: IKOut) -> None:
+    """Raise :class:`UnreachablePose` saying why pose 0 of ``out`` has no solution."""
+    g = ur_geometry(robot)
+    reach = abs(g.a2) + abs(g.a3)
+    radius = float(out.wrist_radius[0])
+    if radius < abs(g.d4) - SINGULAR_TOL:
+        raise UnreachablePose(
+            f"pose unreachable: the wrist centre is {radius:.4f} m from the base axis, "
+            f"closer than the shoulder offset |d4| = {abs(g.d4):.4f} m; move the target away "
+            "from the base axis"
+        )
+    Q = out.q_raw[0][out.solved[0]]
+    if len(Q):
+        raise UnreachablePose(
+            f"pose reachable only outside the joint limits: {len(Q)} solution(s), e.g. "
+            f"q = {np.round(Q[0], 4).tolist()} rad, none within [{robot.q_lower.tolist()}, "
+            f"{robot.q_upper.tolist()}]"
+        )
+    dist = float(np.nanmin(out.planar_distance[0]))
+    inner = abs(abs(g.a2) - abs(g.a3))
+    where = "beyond" if dist > reach else "inside the inner limit of"
+    raise UnreachablePose(
+        f"pose unreachable: the wrist (wrist-1 axis) is at best {dist:.4f} m from the shoulder "
+        f"axis, {where} the reach {reach:.4f} m (|a2| + |a3|; inner limit {inner:.4f} m)"
+    )
 
 
 def ik_or_raise(
@@ -571,35 +582,20 @@ def ik_or_raise(
         UnreachablePose: no solution; the message gives the wrist-centre distance from
             the base axis (vs |d4|) or from the shoulder (vs the reach |a2| + |a3|).
     """
-    Q, cand = _solve(robot, T_root_tool0, q_ref)
-    sols = _into_limits(robot, Q, include_2pi)
-    if len(sols):
-        return sols
-    g = ur_geometry(robot)
-    reach = abs(g.a2) + abs(g.a3)
-    if cand.wrist_radius < abs(g.d4) - SINGULAR_TOL:
-        raise UnreachablePose(
-            f"pose unreachable: the wrist centre is {cand.wrist_radius:.4f} m from the base axis, "
-            f"closer than the shoulder offset |d4| = {abs(g.d4):.4f} m; move the target away "
-            "from the base axis"
-        )
-    if len(Q):
-        raise UnreachablePose(
-            f"pose reachable only outside the joint limits: {len(Q)} solution(s), e.g. "
-            f"q = {np.round(Q[0], 4).tolist()} rad, none within [{robot.q_lower.tolist()}, "
-            f"{robot.q_upper.tolist()}]"
-        )
-    dist = float(np.nanmin(cand.planar_distance))
-    inner = abs(abs(g.a2) - abs(g.a3))
-    where = "beyond" if dist > reach else "inside the inner limit of"
-    raise UnreachablePose(
-        f"pose unreachable: the wrist (wrist-1 axis) is at best {dist:.4f} m from the shoulder "
-        f"axis, {where} the reach {reach:.4f} m (|a2| + |a3|; inner limit {inner:.4f} m)"
-    )
+    out = _solve(robot, _check_pose(T_root_tool0), q_ref)
+    if not out.valid[0].any():
+        _raise_unreachable(robot, out)
+    if include_2pi:
+        return _all_copies(robot, out.q_raw[0][out.solved[0]])
+    return out.q[0][out.valid[0]]
 
 
 def nearest_ik(robot: Robot, T_root_tool0: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
     """The IK solution closest to q_ref (joint-space L2, rad), 2 pi variants included.
+
+    The distance is a sum over joints, so the nearest 2 pi variant of a solution takes,
+    joint by joint, the representative inside the limits nearest to q_ref (the rounded
+    shift, clipped to the allowed shifts); no variant list is built.
 
     Args:
         robot: a UR-type arm.
@@ -613,5 +609,12 @@ def nearest_ik(robot: Robot, T_root_tool0: np.ndarray, q_ref: np.ndarray) -> np.
         UnreachablePose: no solution inside the joint limits (message says why).
     """
     q_ref = np.asarray(q_ref, dtype=float).reshape(-1)
-    sols = ik_or_raise(robot, T_root_tool0, include_2pi=True, q_ref=q_ref)
-    return sols[int(np.argmin(np.linalg.norm(sols - q_ref, axis=1)))].copy()
+    out = _solve(robot, _check_pose(T_root_tool0), q_ref)
+    if not out.valid[0].any():
+        _raise_unreachable(robot, out)
+    Q = out.q_raw[0][out.valid[0]]
+    n_lo = np.ceil((robot.q_lower - LIMIT_SLACK - Q) / _TWO_PI)
+    n_hi = np.floor((robot.q_upper + LIMIT_SLACK - Q) / _TWO_PI)
+    n = np.clip(np.round((q_ref - Q) / _TWO_PI), n_lo, n_hi)
+    near = np.clip(Q + _TWO_PI * n, robot.q_lower, robot.q_upper)
+    return near[int(np.argmin(np.linalg.norm(near - q_ref, axis=1)))].copy()
