@@ -123,11 +123,12 @@ def make_out(n: int) -> IKOut:
 # ------------------------------------------------------------------ small algebra
 @numba.njit(**JIT)
 def _mul4(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """out = A @ B for (4, 4) rigid transforms (out must not alias A or B)."""
-    for i in range(4):
-        for j in range(4):
-            out[i, j] = (A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-                         + A[i, 3] * B[3, j])
+    """out = A @ B for (4, 4) rigid transforms, last row [0, 0, 0, 1] (out must not alias)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+        out[i, 3] = A[i, 0] * B[0, 3] + A[i, 1] * B[1, 3] + A[i, 2] * B[2, 3] + A[i, 3]
+    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
 @numba.njit(**JIT)
@@ -151,27 +152,64 @@ def _wrap(x: float) -> float:
 
 
 @numba.njit(**JIT)
+def _store(c: tuple, F: np.ndarray) -> None:
+    """Write the 3x4 rigid transform c (12 floats, row-major) into the (4, 4) F."""
+    for r in range(3):
+        for k in range(4):
+            F[r, k] = c[4 * r + k]
+    F[3, 0], F[3, 1], F[3, 2], F[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@numba.njit(**JIT)
+def _times(c: tuple, P: np.ndarray) -> tuple:
+    """(3x4 c as 12 floats) @ (4, 4) rigid P, as 12 floats."""
+    return (
+        c[0] * P[0, 0] + c[1] * P[1, 0] + c[2] * P[2, 0],
+        c[0] * P[0, 1] + c[1] * P[1, 1] + c[2] * P[2, 1],
+        c[0] * P[0, 2] + c[1] * P[1, 2] + c[2] * P[2, 2],
+        c[0] * P[0, 3] + c[1] * P[1, 3] + c[2] * P[2, 3] + c[3],
+        c[4] * P[0, 0] + c[5] * P[1, 0] + c[6] * P[2, 0],
+        c[4] * P[0, 1] + c[5] * P[1, 1] + c[6] * P[2, 1],
+        c[4] * P[0, 2] + c[5] * P[1, 2] + c[6] * P[2, 2],
+        c[4] * P[0, 3] + c[5] * P[1, 3] + c[6] * P[2, 3] + c[7],
+        c[8] * P[0, 0] + c[9] * P[1, 0] + c[10] * P[2, 0],
+        c[8] * P[0, 1] + c[9] * P[1, 1] + c[10] * P[2, 1],
+        c[8] * P[0, 2] + c[9] * P[1, 2] + c[10] * P[2, 2],
+        c[8] * P[0, 3] + c[9] * P[1, 3] + c[10] * P[2, 3] + c[11],
+    )
+
+
+@numba.njit(**JIT)
+def _turn(c: tuple, x: float, y: float, z: float, angle: float) -> tuple:
+    """(3x4 c as 12 floats) @ rotation by angle (rad) about the unit axis (x, y, z)."""
+    co, si = math.cos(angle), math.sin(angle)
+    v = 1.0 - co  # Rodrigues
+    r00, r01, r02 = co + x * x * v, x * y * v - z * si, x * z * v + y * si
+    r10, r11, r12 = y * x * v + z * si, co + y * y * v, y * z * v - x * si
+    r20, r21, r22 = z * x * v - y * si, z * y * v + x * si, co + z * z * v
+    return (
+        c[0] * r00 + c[1] * r10 + c[2] * r20, c[0] * r01 + c[1] * r11 + c[2] * r21,
+        c[0] * r02 + c[1] * r12 + c[2] * r22, c[3],
+        c[4] * r00 + c[5] * r10 + c[6] * r20, c[4] * r01 + c[5] * r11 + c[6] * r21,
+        c[4] * r02 + c[5] * r12 + c[6] * r22, c[7],
+        c[8] * r00 + c[9] * r10 + c[10] * r20, c[8] * r01 + c[9] * r11 + c[10] * r21,
+        c[8] * r02 + c[9] * r12 + c[10] * r22, c[11],
+    )
+
+
+@numba.njit(**JIT)
 def chain_fk(pack: IKPack, q: np.ndarray, frames: np.ndarray) -> None:
-    """URDF FK: frames[i] = T_root_joint{i+1} (i < 6), frames[6] = T_root_tool0, m."""
-    rot = np.empty((4, 4))
-    tmp = np.empty((4, 4))
-    prev = np.eye(4)
-    for i in range(7):
-        _mul4(prev, pack.placements[i], tmp)
-        if i < 6:  # joint rotation about its axis (Rodrigues)
-            x, y, z = pack.axes[i, 0], pack.axes[i, 1], pack.axes[i, 2]
-            c, s = math.cos(q[i]), math.sin(q[i])
-            v = 1.0 - c
-            rot[0, 0], rot[0, 1], rot[0, 2] = c + x * x * v, x * y * v - z * s, x * z * v + y * s
-            rot[1, 0], rot[1, 1], rot[1, 2] = y * x * v + z * s, c + y * y * v, y * z * v - x * s
-            rot[2, 0], rot[2, 1], rot[2, 2] = z * x * v - y * s, z * y * v + x * s, c + z * z * v
-            rot[0, 3] = rot[1, 3] = rot[2, 3] = 0.0
-            rot[3, 0] = rot[3, 1] = rot[3, 2] = 0.0
-            rot[3, 3] = 1.0
-            _mul4(tmp, rot, frames[i])
-        else:
-            frames[i, :, :] = tmp
-        prev = frames[i]
+    """URDF FK: frames[i] = T_root_joint{i+1} (i < 6), frames[6] = T_root_tool0, m.
+
+    frames is (7, 4, 4).  Pinocchio's recursion ``oMi = oM(parent) * jointPlacement *
+    exp(axis q_i)`` with the running transform held in registers.
+    """
+    c = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    for i in range(6):
+        c = _turn(_times(c, pack.placements[i]), pack.axes[i, 0], pack.axes[i, 1],
+                  pack.axes[i, 2], q[i])
+        _store(c, frames[i])
+    _store(_times(c, pack.placements[6]), frames[6])
 
 
 @numba.njit(**JIT)
@@ -192,30 +230,33 @@ def _pose_error(A: np.ndarray, B: np.ndarray) -> float:
 
 
 @numba.njit(**JIT)
+def _rt_dot(M: np.ndarray, T: np.ndarray, i: int, j: int) -> float:
+    """(R_M^T R_T)[i, j] for (4, 4) poses M, T."""
+    return M[0, i] * T[0, j] + M[1, i] * T[1, j] + M[2, i] * T[2, j]
+
+
+@numba.njit(**JIT)
 def _local_error(M: np.ndarray, target: np.ndarray, twist: np.ndarray) -> None:
     """twist (6,) = log6(inv(M) target) in M's frame, linear first (small errors).
 
     The rotation part is the exact log3; the linear part uses V^-1 = I - [w]/2, exact to
     O(|w|^2 |t|), which is below 1e-20 for the errors (< 1e-6) this is used on.
     """
-    Rr = np.empty((3, 3))
-    t = np.empty(3)
-    for i in range(3):
-        t[i] = 0.0
-        for k in range(3):
-            t[i] += M[k, i] * (target[k, 3] - M[k, 3])
-        for j in range(3):
-            Rr[i, j] = M[0, i] * target[0, j] + M[1, i] * target[1, j] + M[2, i] * target[2, j]
-    vx = 0.5 * (Rr[2, 1] - Rr[1, 2])
-    vy = 0.5 * (Rr[0, 2] - Rr[2, 0])
-    vz = 0.5 * (Rr[1, 0] - Rr[0, 1])
+    dx, dy, dz = target[0, 3] - M[0, 3], target[1, 3] - M[1, 3], target[2, 3] - M[2, 3]
+    t0 = M[0, 0] * dx + M[1, 0] * dy + M[2, 0] * dz
+    t1 = M[0, 1] * dx + M[1, 1] * dy + M[2, 1] * dz
+    t2 = M[0, 2] * dx + M[1, 2] * dy + M[2, 2] * dz
+    vx = 0.5 * (_rt_dot(M, target, 2, 1) - _rt_dot(M, target, 1, 2))
+    vy = 0.5 * (_rt_dot(M, target, 0, 2) - _rt_dot(M, target, 2, 0))
+    vz = 0.5 * (_rt_dot(M, target, 1, 0) - _rt_dot(M, target, 0, 1))
+    trace = _rt_dot(M, target, 0, 0) + _rt_dot(M, target, 1, 1) + _rt_dot(M, target, 2, 2)
     sin_th = math.sqrt(vx * vx + vy * vy + vz * vz)
-    th = math.atan2(sin_th, 0.5 * (Rr[0, 0] + Rr[1, 1] + Rr[2, 2] - 1.0))
+    th = math.atan2(sin_th, 0.5 * (trace - 1.0))
     scale = th / sin_th if sin_th > 1e-300 else 1.0
     wx, wy, wz = scale * vx, scale * vy, scale * vz
-    twist[0] = t[0] - 0.5 * (wy * t[2] - wz * t[1])
-    twist[1] = t[1] - 0.5 * (wz * t[0] - wx * t[2])
-    twist[2] = t[2] - 0.5 * (wx * t[1] - wy * t[0])
+    twist[0] = t0 - 0.5 * (wy * t2 - wz * t1)
+    twist[1] = t1 - 0.5 * (wz * t0 - wx * t2)
+    twist[2] = t2 - 0.5 * (wx * t1 - wy * t0)
     twist[3], twist[4], twist[5] = wx, wy, wz
 
 
@@ -225,30 +266,35 @@ def _local_jacobian(pack: IKPack, frames: np.ndarray, J: np.ndarray) -> None:
     M = frames[6]
     for i in range(6):
         F = frames[i]
-        w = np.empty(3)
-        for r in range(3):
-            w[r] = F[r, 0] * pack.axes[i, 0] + F[r, 1] * pack.axes[i, 1] + F[r, 2] * pack.axes[i, 2]
+        ax, ay, az = pack.axes[i, 0], pack.axes[i, 1], pack.axes[i, 2]
+        w0 = F[0, 0] * ax + F[0, 1] * ay + F[0, 2] * az
+        w1 = F[1, 0] * ax + F[1, 1] * ay + F[1, 2] * az
+        w2 = F[2, 0] * ax + F[2, 1] * ay + F[2, 2] * az
         dx, dy, dz = M[0, 3] - F[0, 3], M[1, 3] - F[1, 3], M[2, 3] - F[2, 3]
-        v0, v1, v2 = w[1] * dz - w[2] * dy, w[2] * dx - w[0] * dz, w[0] * dy - w[1] * dx
+        v0, v1, v2 = w1 * dz - w2 * dy, w2 * dx - w0 * dz, w0 * dy - w1 * dx
         for r in range(3):
             J[r, i] = M[0, r] * v0 + M[1, r] * v1 + M[2, r] * v2
-            J[3 + r, i] = M[0, r] * w[0] + M[1, r] * w[1] + M[2, r] * w[2]
+            J[3 + r, i] = M[0, r] * w0 + M[1, r] * w1 + M[2, r] * w2
 
 
 @numba.njit(**JIT)
-def _normal_step(J: np.ndarray, twist: np.ndarray, cols: int, dq: np.ndarray) -> bool:
+def _normal_step(J: np.ndarray, twist: np.ndarray, cols: int, dq: np.ndarray,
+                 A: np.ndarray, b: np.ndarray) -> bool:
     """dq[:cols] = (J^T J)^-1 J^T twist over the first cols columns (Cholesky).
 
-    False when J^T J is not positive definite (the step is not taken).
+    False when J^T J is not positive definite (the step is not taken).  A (6, 6) and
+    b (6,) are scratch.
     """
-    A = np.zeros((cols, cols))
-    b = np.zeros(cols)
     for i in range(cols):
+        acc = 0.0
         for r in range(6):
-            b[i] += J[r, i] * twist[r]
-        for j in range(cols):
+            acc += J[r, i] * twist[r]
+        b[i] = acc
+        for j in range(i + 1):
+            acc = 0.0
             for r in range(6):
-                A[i, j] += J[r, i] * J[r, j]
+                acc += J[r, i] * J[r, j]
+            A[i, j] = acc  # the lower triangle is all Cholesky reads
     for j in range(cols):  # A = L L^T, L stored in the lower triangle of A
         s = A[j, j]
         for k in range(j):
@@ -276,23 +322,27 @@ def _normal_step(J: np.ndarray, twist: np.ndarray, cols: int, dq: np.ndarray) ->
 
 @numba.njit(**JIT)
 def _polish(pack: IKPack, q: np.ndarray, target: np.ndarray, keep_last: bool,
-            frames: np.ndarray) -> float:
+            frames: np.ndarray, J: np.ndarray, A: np.ndarray, vec: np.ndarray) -> float:
     """Gauss-Newton steps on the URDF chain from q (6,) rad toward target, in place.
 
-    Returns the pose error of the final q; frames hold its FK.  With keep_last joint 6
-    is not moved (the least-squares step uses joints 1-5).
+    frames must hold the FK of q on entry (:func:`chain_fk`).  Returns the pose error of
+    the final q; frames then hold its FK.  With keep_last joint 6
+    is not moved (the least-squares step uses joints 1-5).  J, A (6, 6) and vec (4, 6)
+    are scratch.
     """
     cols = 5 if keep_last else 6
-    twist = np.empty(6)
-    J = np.empty((6, 6))
-    dq = np.zeros(6)
+    twist, dq, b = vec[0], vec[1], vec[2]
     for step in range(POLISH_STEPS + 1):
-        chain_fk(pack, q, frames)
+        if step > 0:
+            chain_fk(pack, q, frames)
         _local_error(frames[6], target, twist)
-        if step == POLISH_STEPS or np.max(np.abs(twist)) < POLISH_FROM:
+        largest = 0.0
+        for r in range(6):
+            largest = max(largest, abs(twist[r]))
+        if step == POLISH_STEPS or largest < POLISH_FROM:
             break
         _local_jacobian(pack, frames, J)
-        if not _normal_step(J, twist, cols, dq):
+        if not _normal_step(J, twist, cols, dq, A, b):
             break
         for i in range(cols):
             q[i] += dq[i]
@@ -302,33 +352,33 @@ def _polish(pack: IKPack, q: np.ndarray, target: np.ndarray, keep_last: bool,
 # ------------------------------------------------------------------ the solver
 @numba.njit(**JIT)
 def _candidates(pack: IKPack, M: np.ndarray, theta_ref: np.ndarray, theta: np.ndarray,
-                exists: np.ndarray, planar: np.ndarray) -> float:
+                exists: np.ndarray, planar: np.ndarray, mats: np.ndarray) -> float:
     """Closed-form branches of a DH-frame target M = T_dh0_dh6 (Hawkins 2013).
 
     Fills theta (8, 6) DH angles, rad, exists (8,) and planar (4,) m; returns the
-    wrist-centre distance from the base axis, m.
+    wrist-centre distance from the base axis, m.  mats (>= 6, 4, 4) is scratch.
     """
     d1, a2, a3, d4, d5, d6 = pack.dh[0], pack.dh[1], pack.dh[2], pack.dh[3], pack.dh[4], pack.dh[5]
-    exists[:] = False
-    planar[:] = np.nan
+    for k in range(8):
+        exists[k] = False
+    for k in range(4):
+        planar[k] = np.nan
     px, py = M[0, 3] - d6 * M[0, 2], M[1, 3] - d6 * M[1, 2]  # wrist centre p05
     r = math.hypot(px, py)
     if r < abs(d4) - SINGULAR_TOL:
         return r
-    t1 = np.empty(2)
     if r < SINGULAR_TOL:  # d4 = 0 and p05 on the base axis: theta1 free, keep the reference
-        t1[0], t1[1] = theta_ref[0], theta_ref[0] + math.pi
+        t1a, t1b = theta_ref[0], theta_ref[0] + math.pi
     else:
         phi = math.atan2(py, px)
         ratio = d4 / r
         if abs(ratio) > 1.0 - SNAP:  # shoulder singular: one branch (merged later)
             ratio = math.copysign(1.0, ratio)
         alpha = math.asin(ratio)
-        t1[0], t1[1] = phi + alpha, phi + math.pi - alpha
-    A1, A6, A5 = np.empty((4, 4)), np.empty((4, 4)), np.empty((4, 4))
-    X, Y, T14 = np.empty((4, 4)), np.empty((4, 4)), np.empty((4, 4))
+        t1a, t1b = phi + alpha, phi + math.pi - alpha
+    A1, A6, A5, X, Y, T14 = mats[0], mats[1], mats[2], mats[3], mats[4], mats[5]
     for i1 in range(2):
-        th1 = t1[i1]
+        th1 = t1a if i1 == 0 else t1b
         s1, c1 = math.sin(th1), math.cos(th1)
         # z1 = (s1, -c1, 0) in frame 0, seen from frame 6: (s5 c6, -s5 s6, c5)
         w0 = s1 * M[0, 0] - c1 * M[1, 0]
@@ -397,7 +447,8 @@ def solve_batch(pack: IKPack, T_root_tool0: np.ndarray, q_ref: np.ndarray, out: 
         T_root_tool0: (N, 4, 4) valid rigid targets (rotation in SO(3)), root frame, m.
         q_ref: (1, 6) or (N, 6) rad, used at singular poses only (joint 6 at a wrist
             singularity, joint 1 on the base axis of an arm with d4 = 0).
-        out: buffers from :func:`make_out` (N rows), overwritten.
+        out: fresh buffers from :func:`make_out` (N rows: NaN and False); the kernel
+            writes the slots that hold a solution and the per-pose diagnostics.
     """
     n = T_root_tool0.shape[0]
     M, tmp = np.empty((4, 4)), np.empty((4, 4))
@@ -407,6 +458,9 @@ def solve_batch(pack: IKPack, T_root_tool0: np.ndarray, q_ref: np.ndarray, out: 
     theta_ref = np.empty(6)
     frames = np.empty((7, 4, 4))
     qs = np.empty((8, 6))
+    mats = np.empty((6, 4, 4))
+    J, A = np.empty((6, 6)), np.empty((6, 6))
+    vec = np.empty((4, 6))
     for p in range(n):
         target = T_root_tool0[p]
         ref = q_ref[0] if q_ref.shape[0] == 1 else q_ref[p]
@@ -414,13 +468,10 @@ def solve_batch(pack: IKPack, T_root_tool0: np.ndarray, q_ref: np.ndarray, out: 
             theta_ref[j] = pack.joint_sign[j] * ref[j] + pack.joint_offset[j]
         _mul4(pack.T_dh0_root, target, tmp)
         _mul4(tmp, pack.T_tool0_dh6, M)
-        out.wrist_radius[p] = _candidates(pack, M, theta_ref, theta, exists, out.planar_distance[p])
+        out.wrist_radius[p] = _candidates(pack, M, theta_ref, theta, exists, out.planar_distance[p],
+                                          mats)
         for k in range(8):
             good[k] = False
-            out.solved[p, k] = False
-            out.valid[p, k] = False
-            out.q_raw[p, k, :] = np.nan
-            out.q[p, k, :] = np.nan
             if not exists[k]:
                 continue
             qk = qs[k]
@@ -430,11 +481,14 @@ def solve_batch(pack: IKPack, T_root_tool0: np.ndarray, q_ref: np.ndarray, out: 
             err = _pose_error(frames[6], target)
             if POLISH_FROM < err < POLISH_UPTO:
                 # at a wrist singularity joint 6 stays where the solver put it (q_ref[5])
-                q_pol = qk.copy()
+                q_pol = vec[3]
+                for j in range(6):
+                    q_pol[j] = qk[j]
                 err_pol = _polish(pack, q_pol, target, abs(math.sin(theta[k, 4])) < SINGULAR_TOL,
-                                  frames)
+                                  frames, J, A, vec)
                 if err_pol < err:
-                    qk[:] = q_pol
+                    for j in range(6):
+                        qk[j] = q_pol[j]
                     err = err_pol
             good[k] = err <= FK_TOL
         for k in range(8):  # drop a solution equal (mod 2 pi) to an earlier verified one
@@ -443,14 +497,16 @@ def solve_batch(pack: IKPack, T_root_tool0: np.ndarray, q_ref: np.ndarray, out: 
             dup = False
             for i in range(k):
                 if good[i]:
-                    far = 0.0
+                    dup = True
                     for j in range(6):
-                        far = max(far, abs(_wrap(qs[k, j] - qs[i, j])))
-                    if far < DEDUP_TOL:
-                        dup = True
+                        if not abs(_wrap(qs[k, j] - qs[i, j])) < DEDUP_TOL:
+                            dup = False
+                            break
+                    if dup:
                         break
             if dup:
                 continue
-            out.q_raw[p, k, :] = qs[k]
+            for j in range(6):
+                out.q_raw[p, k, j] = qs[k, j]
             out.solved[p, k] = True
             out.valid[p, k] = _into_limits(pack, qs[k], out.q[p, k])
