@@ -58,6 +58,7 @@ from urrrt.kinematics.ik_kernel import (
     IKPack,
     chain_fk,
     make_out,
+    pose_defects,
     solve_batch,
 )
 from urrrt.kinematics.robot import Robot, joint_axis_local
@@ -377,31 +378,30 @@ def _check_poses(T_root_tool0: np.ndarray) -> np.ndarray:
     if T.ndim != 3 or T.shape[1:] != (4, 4):
         raise IKError(f"ik_batch needs an (N, 4, 4) stack of homogeneous matrices, got shape "
                       f"{T.shape}")
-    finite = np.all(np.isfinite(T), axis=(1, 2))
-    if not np.all(finite):
-        raise IKError(f"target pose {int(np.argmin(finite))} contains NaN or inf; pass finite "
-                      "(4, 4) matrices")
-    last = np.max(np.abs(T[:, 3] - (0.0, 0.0, 0.0, 1.0)), axis=1)
-    if np.any(last > ROTATION_TOL):
-        i = int(np.argmax(last > ROTATION_TOL))
-        raise IKError(f"the last row of target pose {i} must be [0, 0, 0, 1], got {T[i, 3]}")
-    R = T[:, :3, :3]
-    ortho = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
-    det = np.linalg.det(R)
-    bad = (ortho > ROTATION_TOL) | (det < 0.0)
-    if np.any(bad):
-        i = int(np.argmax(bad))
-        raise IKError(
-            f"the rotation part of target pose {i} is not a rotation (max |R^T R - I| = "
-            f"{ortho[i]:.3g}, det = {det[i]:.3g}); build it from a rotation, e.g. "
-            "scipy.spatial.transform.Rotation.from_euler(...).as_matrix()"
-        )
+    ortho = np.zeros(len(T))
+    bad = pose_defects(T, ROTATION_TOL, ortho)
+    if bad >= 0:
+        _reject(T[bad], bad)
     fix = ortho > 1e-14
     if np.any(fix):
-        U, _, Vt = np.linalg.svd(R[fix])
+        U, _, Vt = np.linalg.svd(T[fix, :3, :3])
         T[fix, :3, :3] = U @ Vt
     T[:, 3] = (0.0, 0.0, 0.0, 1.0)
     return T
+
+
+def _reject(T: np.ndarray, i: int) -> None:
+    """Raise IKError saying what is wrong with target pose i, T (4, 4)."""
+    if not np.all(np.isfinite(T)):
+        raise IKError(f"target pose {i} contains NaN or inf; pass finite (4, 4) matrices")
+    if np.max(np.abs(T[3] - (0.0, 0.0, 0.0, 1.0))) > ROTATION_TOL:
+        raise IKError(f"the last row of target pose {i} must be [0, 0, 0, 1], got {T[3]}")
+    R = T[:3, :3]
+    raise IKError(
+        f"the rotation part of target pose {i} is not a rotation (max |R^T R - I| = "
+        f"{np.max(np.abs(R.T @ R - np.eye(3))):.3g}, det = {np.linalg.det(R):.3g}); build it "
+        "from a rotation, e.g. scipy.spatial.transform.Rotation.from_euler(...).as_matrix()"
+    )
 
 
 def _check_pose(T_root_tool0: np.ndarray) -> np.ndarray:

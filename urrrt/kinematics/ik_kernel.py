@@ -351,6 +351,37 @@ def _polish(pack: IKPack, q: np.ndarray, target: np.ndarray, keep_last: bool,
 
 # ------------------------------------------------------------------ the solver
 @numba.njit(**JIT)
+def pose_defects(T: np.ndarray, rotation_tol: float, ortho: np.ndarray) -> int:
+    """Screen (N, 4, 4) poses: ortho[i] = max |R^T R - I| of pose i.
+
+    Returns the index of the first pose that is not finite, whose last row is off
+    [0, 0, 0, 1] by more than rotation_tol, or whose rotation is off SO(3) by more than
+    rotation_tol or has det < 0; -1 when every pose passes.
+    """
+    for p in range(T.shape[0]):
+        M = T[p]
+        for r in range(4):
+            for c in range(4):
+                if not math.isfinite(M[r, c]):
+                    return p
+        if (abs(M[3, 0]) > rotation_tol or abs(M[3, 1]) > rotation_tol
+                or abs(M[3, 2]) > rotation_tol or abs(M[3, 3] - 1.0) > rotation_tol):
+            return p
+        worst = 0.0
+        for i in range(3):
+            for j in range(3):
+                dot = M[0, i] * M[0, j] + M[1, i] * M[1, j] + M[2, i] * M[2, j]
+                worst = max(worst, abs(dot - (1.0 if i == j else 0.0)))
+        ortho[p] = worst
+        det = (M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1])
+               - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
+               + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]))
+        if worst > rotation_tol or det < 0.0:
+            return p
+    return -1
+
+
+@numba.njit(**JIT)
 def _candidates(pack: IKPack, M: np.ndarray, theta_ref: np.ndarray, theta: np.ndarray,
                 exists: np.ndarray, planar: np.ndarray, mats: np.ndarray) -> float:
     """Closed-form branches of a DH-frame target M = T_dh0_dh6 (Hawkins 2013).
