@@ -1,6 +1,7 @@
 """``urrrt bench PROBLEMS_DIR --out DIR``: run the planning benchmark (see docs/bench.md).
 
-PROBLEMS_DIR is a folder of problem JSON files, or a MotionBenchMaker folder of MoveIt
+PROBLEMS_DIR is a folder of problem JSON files (or ``-`` with ``--ik N``: only the IK
+throughput comparison, see docs/ik.md), or a MotionBenchMaker folder of MoveIt
 ``requestNNNN.yaml`` + ``sceneNNNN.yaml`` files (told apart by its request files), which
 needs ``--robot URDF [--srdf SRDF]`` and is planned with MoveIt's padding, 0 m, unless
 ``--padding`` says otherwise.
@@ -80,6 +81,11 @@ def register(subparsers) -> None:
                    default=None, metavar="N",
                    help="random shortcut attempts per path (default: the library default, 12)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ik", type=int_in(1, 1_000_000), default=None, metavar="N",
+                   help="also time ik_batch against ur_analytic_ik on N random poses (section "
+                   "'IK throughput'); PROBLEMS_DIR '-' runs only this")
+    p.add_argument("--ik-robot", default="ur5", metavar="NAME",
+                   help="built-in arm of --ik, ur3 ... ur30 (default ur5)")
     p.set_defaults(func=run)
 
 
@@ -90,6 +96,13 @@ def run(args: argparse.Namespace) -> int:
     from urrrt.bench.summary import format_summary
     from urrrt.io.problems import is_mbm_folder, load_mbm_problems, load_problems
 
+    if args.problems_dir == "-":
+        if args.ik is None:
+            raise InvalidArgument("PROBLEMS_DIR '-' plans nothing; it needs --ik N")
+        from urrrt.bench.ik import bench_ik
+
+        print(bench_ik(args.out, args.ik, args.ik_robot, alone=True), end="")
+        return 0
     robots = RobotCache()
     if is_mbm_folder(args.problems_dir):
         if args.robot is None:
@@ -140,6 +153,10 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(format_summary(report.summary), end="")
+    if args.ik is not None:
+        from urrrt.bench.ik import bench_ik
+
+        print(bench_ik(args.out, args.ik, args.ik_robot, alone=False), end="")
     print(f"results: {args.out}/results.csv, {args.out}/summary.md, {args.out}/paths/")
     if report.summary["invalid_paths"]:
         print(f"urrrt bench: {len(report.summary['invalid_paths'])} returned path(s) are "
