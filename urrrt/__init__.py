@@ -36,7 +36,7 @@ from urrrt.errors import (
 from urrrt.io.config import Config, load_config
 from urrrt.io.moveit import load_mbm_folder, read_motion_plan_request, read_planning_scene
 from urrrt.io.urscript import write_urscript
-from urrrt.kinematics.ik import ik, nearest_ik
+from urrrt.kinematics.ik import IKBatch, ik, ik_batch, nearest_ik
 from urrrt.kinematics.robot import Robot
 from urrrt.kinematics.tcp import TCP
 from urrrt.pipeline import PipelineResult, run
@@ -75,6 +75,7 @@ __all__ = [
     "ExportError",
     "Floor",
     "FrameNotFound",
+    "IKBatch",
     "IKError",
     "InvalidArgument",
     "Mesh",
@@ -104,6 +105,7 @@ __all__ = [
     "UrrrtError",
     "build_scene",
     "ik",
+    "ik_batch",
     "load_config",
     "load_mbm_folder",
     "nearest_ik",
