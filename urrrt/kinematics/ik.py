@@ -21,10 +21,13 @@ The solver is the standard one (K. P. Hawkins, "Analytic Inverse Kinematics for 
 Universal Robots UR-5/UR-10 Arms", Georgia Tech, 2013; ROS ``ur_kinematics``):
 theta1 from the wrist centre p05 (2 branches), theta5 from z6 . z1 (2 branches),
 theta6 from the orientation, then a planar 2R problem for theta2, theta3 (2
-branches) and theta4.  Every candidate is checked by Pinocchio FK.  On a URDF whose
-frames are UR-aligned only to ~1e-10 rad (Universal Robots' own e-Series files) the
-closed form solves the nearest DH model; a few Gauss-Newton steps on the Pinocchio model
-then bring each branch onto the URDF's own solution.
+branches) and theta4.  Every candidate is checked by FK of the URDF joint chain (the
+Pinocchio model's joint placements and axes, compared with Pinocchio FK when the arm is
+first used).  On a URDF whose frames are UR-aligned only to ~1e-10 rad (Universal Robots'
+own e-Series files) the closed form solves the nearest DH model; a few Gauss-Newton steps
+on the URDF chain then bring each branch onto the URDF's own solution.  All of it runs in
+one compiled kernel (:mod:`urrrt.kinematics.ik_kernel`) over any number of poses:
+:func:`ik_batch` for N poses, :func:`ik` and friends for one.
 
 Singular cases (see ``docs/ik.md``):
 
