@@ -81,7 +81,7 @@ def register(subparsers) -> None:
                    default=None, metavar="N",
                    help="random shortcut attempts per path (default: the library default, 12)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--ik", type=int_in(1, 1_000_000), default=None, metavar="N",
+    p.add_argument("--ik", type=int_in(1, 100_000), default=None, metavar="N",
                    help="also time ik_batch against ur_analytic_ik on N random poses (section "
                    "'IK throughput'); PROBLEMS_DIR '-' runs only this")
     p.add_argument("--ik-robot", default="ur5", metavar="NAME",
