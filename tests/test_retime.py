@@ -26,7 +26,7 @@ from urrrt.io.problems import load_problem
 from urrrt.kinematics.robot import Robot
 from urrrt.planning.plan import plan
 from urrrt.planning.shortcut import shortcut
-from urrrt.timing.curves import BlendedPath, blend_radius
+from urrrt.timing.curves import BlendedPath, blend_radius, sample_curve
 from urrrt.timing.retime import (
     MAX_SAMPLES,
     MIN_SCALE,
@@ -351,42 +351,35 @@ def test_verify_rejects_missed_goal(robot, corner_traj):
         verify_trajectory(dataclasses.replace(corner_traj, path=path), robot, None)
 
 
-def test_blend_that_grazes_between_checked_states_is_narrowed():
-    """Regression (bench cage-006, seed 0): the first blend passes the curve check at
-    0.005 rad but a 125 Hz sample between two checked states penetrates panel0a by
-    ~7 um.  retime() must narrow the blends until every sample is free."""
+def test_blend_that_grazes_between_dense_states_is_not_certified():
+    """Regression (bench cage-006, seed 0): the first blend passes a dense curve check at
+    0.005 rad, but a 125 Hz sample between two checked states penetrates panel0a by
+    ~7 um.  The certified curve check must refuse that blend, and retime() must narrow
+    it until the curve and every sample are free (dense exact truth at 0.001 rad)."""
     import json
     from pathlib import Path
 
     from urrrt.io.problems import load_problem
-    from urrrt.timing.retime import (
-        RetimeSettings,
-        TrajectoryCollision,
-        _Clock,
-        _retime_once,
-        remove_duplicates,
-    )
+    from urrrt.timing.certify import ChordChecker, certify_curve
 
     robot = Robot.load("ur5")
     problem = load_problem(Path(__file__).parents[1] / "bench" / "ur5" / "cage-006.json")
     scene = Scene(robot, problem.obstacles)
     data = Path(__file__).parent / "data" / "cage-006-blend-graze.json"
     path = np.array(json.loads(data.read_text())["path"])
-    assert scene.with_padding(0.0).dense_check(path, 0.001).ok
-    with pytest.raises(TrajectoryCollision):
-        _retime_once(
-            robot,
-            path,
-            remove_duplicates(path),
-            scene,
-            "linear-blend",
-            0.05,
-            RetimeSettings(velocity_scale=1.0, acceleration_scale=1.0, rate_hz=125.0),
-            _Clock(time.perf_counter(), 60.0),
-        )
-    traj = retime(robot, path, scene)
     free = scene.with_padding(0.0)
+    assert free.dense_check(path, 0.001).ok
+    wp = remove_duplicates(path)
+    radii = np.array([blend_radius(wp[i - 1], wp[i], wp[i + 1], 0.05)
+                      for i in range(1, len(wp) - 1)])
+    blended = BlendedPath(wp, radii)
+    s, q = sample_curve(blended, 0.001)
+    assert not free.dense_check(q, 0.001).ok  # the graze is real
+    assert certify_curve(ChordChecker(free), blended) is not None
+    traj = retime(robot, path, scene)
     assert all(free.is_valid(q) for q in traj.q)
+    for piece in traj.pieces:
+        assert free.dense_check(sample_curve(piece, 0.001)[1], 0.001).ok
 
 
 # ------------------------------------------------------------------ work bounds

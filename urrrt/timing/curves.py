@@ -1,6 +1,8 @@
 """Geometric joint-space curves handed to toppra by :mod:`urrrt.timing.retime`.
 
-Two curves, both :class:`toppra.interpolator.AbstractGeometricPath` subclasses:
+Two curves, both with the interface of toppra's ``AbstractGeometricPath`` (``curve(s,
+order)``, ``path_interval``, ``dof``; toppra only calls these, so :class:`BlendedPath`
+needs no toppra import):
 
 * :class:`BlendedPath` -- the checked polyline itself, with a circular arc of
   radius ``R_i`` at interior corner ``i``, tangent to both segments.  The arc
@@ -23,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import toppra
 
 from urrrt.collision.scene import MAX_DENSE_STATES
 from urrrt.errors import RetimeError
@@ -54,7 +55,7 @@ def blend_radius(
     return float(min(r_tangent, r_deviation))
 
 
-class BlendedPath(toppra.interpolator.AbstractGeometricPath):
+class BlendedPath:
     """Polyline with circular corner blends, parameterised by arc length.
 
     Args:
@@ -64,7 +65,6 @@ class BlendedPath(toppra.interpolator.AbstractGeometricPath):
     """
 
     def __init__(self, waypoints: np.ndarray, radii: np.ndarray):
-        super().__init__()
         self.waypoints_q = np.array(waypoints, dtype=float)
         self.radii = np.asarray(radii, dtype=float)
         n = len(self.waypoints_q)
@@ -115,6 +115,11 @@ class BlendedPath(toppra.interpolator.AbstractGeometricPath):
         self._kinds = np.array(kinds)
         self._data = data
         self.s_breaks = np.array(s_breaks)
+        #: path parameters (rad) where two lines meet at an angle (a sharp corner: the
+        #: curve is not C^1 there)
+        self.kinks = np.array([s_breaks[k + 1] for k in range(len(kinds) - 1)
+                               if kinds[k] == 0 and kinds[k + 1] == 0
+                               and float(data[k][2] @ data[k + 1][2]) < 1.0 - 1e-12])
 
     @property
     def dof(self) -> int:
@@ -192,6 +197,38 @@ class BlendedPath(toppra.interpolator.AbstractGeometricPath):
             out[lo:hi] = np.maximum(out[lo:hi], value)
         return out
 
+    def curvature(self, s: np.ndarray) -> np.ndarray:
+        """Largest ``|d^2q/ds^2|`` (L2 norm, 1/rad) over each interval of ``s``: 1 / R_i where
+        the interval meets arc i, 0 where it lies on lines only, inf where a kink
+        (:attr:`kinks`) lies inside it.
+
+        Args:
+            s: (M,) increasing path parameters, rad.
+
+        Returns:
+            (M - 1,) 1/rad.
+        """
+        s = np.asarray(s, dtype=float)
+        out = np.zeros(max(len(s) - 1, 0))
+        for k in np.flatnonzero(self._kinds == 1):
+            b0, b1 = self.s_breaks[k], self.s_breaks[k + 1]
+            meets = (s[:-1] < b1) & (s[1:] > b0)
+            out[meets] = np.maximum(out[meets], 1.0 / self._data[k][3])
+        for b in self.kinks:
+            out[(s[:-1] < b) & (s[1:] > b)] = np.inf
+        return out
+
+    def nodes(self, max_arc_step) -> np.ndarray:
+        """Path parameters (rad) of the breakpoints, with every arc cut into equal steps of
+        at most ``max_arc_step(curvature)`` rad (a function of 1 / R, in 1/rad)."""
+        pts = [self.s_breaks[:1]]
+        for k in range(len(self._kinds)):
+            s0, s1 = self.s_breaks[k], self.s_breaks[k + 1]
+            m = 1 if self._kinds[k] == 0 else max(
+                1, math.ceil((s1 - s0) / max_arc_step(1.0 / self._data[k][3])))
+            pts.append(np.linspace(s0, s1, m + 1)[1:])
+        return np.concatenate(pts)
+
     def gridpoints(self, ds: float, dphi: float = 0.05, eps: float = 1e-7) -> np.ndarray:
         """Toppra gridpoints: lines at <= ds, arcs at <= min(ds, R dphi) rad.
 
@@ -218,9 +255,65 @@ def chord_parameter(waypoints: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
-def spline_path(waypoints: np.ndarray) -> toppra.SplineInterpolator:
-    """Not-a-knot cubic spline through (N, 6) waypoints (rad), chord-length parameter."""
+def spline_path(waypoints: np.ndarray):
+    """Not-a-knot cubic spline through (N, 6) waypoints (rad), chord-length parameter
+    (a ``toppra.SplineInterpolator``)."""
+    import toppra  # toppra (and the matplotlib it imports) only when a spline is asked for
+
     return toppra.SplineInterpolator(chord_parameter(waypoints), waypoints)
+
+
+def curvature(curve, s: np.ndarray) -> np.ndarray:
+    """Largest ``|d^2q/ds^2|`` (L2 norm, 1/rad) over each interval of ``s`` on ``curve``.
+
+    A :class:`BlendedPath` gives it exactly (:meth:`BlendedPath.curvature`).  On a cubic
+    spline each ``d^2q_j/ds^2`` is linear between knots, so its largest magnitude on an
+    interval is at an end of the interval or at a knot inside it; the L2 norm of the
+    per-joint maxima bounds the vector's norm.
+
+    Args:
+        curve: a :class:`BlendedPath` or a ``toppra.SplineInterpolator``.
+        s: (M,) increasing path parameters, rad.
+
+    Returns:
+        (M - 1,) 1/rad.
+    """
+    if isinstance(curve, BlendedPath):
+        return curve.curvature(s)
+    s = np.asarray(s, dtype=float)
+    knots = np.asarray(curve.ss_waypoints, dtype=float)
+    at_s, at_knots = np.abs(curve(s, 2)), np.abs(curve(knots, 2))
+    worst = np.maximum(at_s[:-1], at_s[1:])
+    first = np.searchsorted(knots, s[:-1], side="right")
+    last = np.searchsorted(knots, s[1:], side="left")
+    for i in np.flatnonzero(last > first):
+        worst[i] = np.maximum(worst[i], at_knots[first[i]:last[i]].max(axis=0))
+    return np.linalg.norm(worst, axis=1)
+
+
+def kinks(curve) -> np.ndarray:
+    """Path parameters (rad) where ``curve`` is not C^1 (none on a spline)."""
+    return curve.kinks if isinstance(curve, BlendedPath) else np.zeros(0)
+
+
+def curve_nodes(curve, max_step) -> np.ndarray:
+    """Path parameters (rad) from the start to the end of ``curve``: its breakpoints
+    (knots), cut so that no step on a curved stretch exceeds ``max_step(curvature)`` rad.
+
+    Args:
+        curve: a :class:`BlendedPath` or a ``toppra.SplineInterpolator``.
+        max_step: function of a curvature bound (1/rad) giving the longest step, rad.
+    """
+    if isinstance(curve, BlendedPath):
+        return curve.nodes(max_step)
+    knots = np.asarray(curve.ss_waypoints, dtype=float)
+    kappa = curvature(curve, knots)
+    parts = [knots[:1]]
+    for i in range(len(knots) - 1):
+        m = 1 if kappa[i] <= 0.0 else max(1, math.ceil((knots[i + 1] - knots[i])
+                                                         / max_step(kappa[i])))
+        parts.append(np.linspace(knots[i], knots[i + 1], m + 1)[1:])
+    return np.concatenate(parts)
 
 
 def sample_curve(curve, step: float,

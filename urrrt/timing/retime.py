@@ -18,13 +18,19 @@ Pipeline (:func:`retime`):
      Repairing a spline (densifying its waypoints) changes the curve globally and
      has no such end point.
 
-3. check that curve densely (``scene.dense_check`` at <= 0.005 rad, with the
-   scene's padding) and repair it until it passes (shrink blends / densify);
+3. prove that curve free with the scene's padding on the certified motion checker
+   (:func:`urrrt.timing.certify.certify_curve`: its lines as they are, its arcs as
+   chords with a margin that covers their deviation) and repair it until it passes
+   (shrink blends / densify);
 4. solve TOPP-RA (velocity and acceleration limits times the scales, a relative
    margin of :data:`LIMIT_MARGIN` below them) on every piece between full stops;
 5. sample at ``rate_hz``; the duration of each piece is stretched up to a whole
    number of control periods (slower, so still inside the limits);
-6. :func:`verify_trajectory`; a trajectory that fails is never returned.
+6. :func:`verify_trajectory` (limits, and the collision proof of the samples and the
+   curve between them on the unpadded scene); a trajectory that fails is never returned.
+
+toppra is imported only when a path is solved (:mod:`urrrt.timing.topp`): importing
+this module (for :class:`RetimeSettings`) costs no toppra.
 
 Bounded work: a trajectory of more than :data:`MAX_SAMPLES` samples is refused before
 any sample is allocated (first from a lower bound of its duration, then from toppra's
@@ -45,24 +51,20 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import toppra
-import toppra.algorithm
-import toppra.constraint
 
 from urrrt.errors import RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
 from urrrt.settings import setting, validate
+from urrrt.timing.certify import ChordChecker, Uncertified, certify_curve
 from urrrt.timing.curves import (
     BlendedPath,
     blend_radius,
     chord_parameter,
-    sample_curve,
     spline_path,
 )
-from urrrt.timing.trajectory import Trajectory, remove_duplicates
+from urrrt.timing.trajectory import ConstAccel, Trajectory, remove_duplicates
 from urrrt.timing.verify import (
     MAX_SAMPLES,
-    dense_check_until,
     verify_tcp_speed,
     verify_trajectory,
 )
@@ -73,10 +75,6 @@ METHODS = ("auto", "linear-blend", "spline")
 #: toppra solves with limits scaled by (1 - LIMIT_MARGIN): between its gridpoints
 #: the curvature term of an arc may exceed the gridpoint value by ~dphi^2 / 8.
 LIMIT_MARGIN = 1e-3
-#: Joint step of the dense curve check, rad (the planner's check uses the same).
-CHECK_STEP = 0.005
-#: toppra's x bound where no joint moves (its constants.INFTY).
-_TOPPRA_INFTY = 1e16
 _MAX_REPAIRS = 12
 _SHRINK = 0.3
 #: Most toppra gridpoints of one curve (toppra needs about 1.4 kB and 70 us a gridpoint;
@@ -160,42 +158,6 @@ class TcpSpeedLimit:
         return np.array([(self.robot.fk(qk) @ self.T_tool0_tcp)[:3, 3] for qk in q])
 
 
-#: Points sampled inside each toppra grid interval for the largest TCP rate on it.
-TCP_RATE_SAMPLES = 8
-#: Relative margin on the sampled largest TCP rate of an interval.
-TCP_RATE_MARGIN = 0.02
-
-
-class _TcpSpeedConstraint(toppra.constraint.JointVelocityConstraint):
-    """The TCP speed ``|dp/ds| sd <= v`` as a bound on x = sd^2 at every gridpoint.
-
-    x moves linearly in s between gridpoints (toppra's constant-acceleration
-    parameterisation), so on an interval x stays below its larger end value.  x_i is
-    bounded by ``(v / m_i)^2`` with m_i the largest ``|dp/ds|`` over both intervals next
-    to s_i: at the gridpoints themselves and :data:`TCP_RATE_SAMPLES` points inside each,
-    raised by :data:`TCP_RATE_MARGIN` for the variation between those points.  At the
-    gridpoints the bound is exact; the samples are checked afterwards by finite
-    differences (:func:`urrrt.timing.verify.verify_tcp_speed`).
-    """
-
-    def __init__(self, limit: TcpSpeedLimit) -> None:
-        super().__init__(np.ones(6))
-        self.limit = limit
-
-    def compute_constraint_params(self, path, gridpoints):
-        n = TCP_RATE_SAMPLES + 1
-        u = np.arange(n + 1) / n
-        s = (gridpoints[:-1, None] + u[None, :] * np.diff(gridpoints)[:, None]).reshape(-1)
-        rates = self.limit.rates(path, s).reshape(len(gridpoints) - 1, n + 1)
-        m = rates.max(axis=1) * (1.0 + TCP_RATE_MARGIN)  # (N - 1,) per interval
-        m = np.concatenate([m[:1], np.maximum(m[:-1], m[1:]), m[-1:]])
-        v = self.limit.speed_m_s
-        with np.errstate(divide="ignore"):
-            x_max = np.where(m > 0.0, (v / m) ** 2, _TOPPRA_INFTY)
-        xbound = np.column_stack([np.zeros(len(gridpoints)), x_max])
-        return None, None, None, None, None, None, xbound
-
-
 def retime(
     robot: Robot,
     path: np.ndarray,
@@ -236,15 +198,17 @@ def retime(
     used = "linear-blend" if method == "auto" else method
     t_min = _duration_lower_bound(waypoints, robot.v_max * settings.velocity_scale, used)
     _check_sample_count(math.ceil(t_min * rate_hz - 1e-9) + 1, t_min, settings, "at least ")
-    # The curve check samples the blends at CHECK_STEP; a sample at the control rate can
-    # still fall into a graze between two checked states.  Verification catches that,
-    # and the blends are then narrowed, down to full stops at the corners, where the
-    # curve is exactly the polyline the planner certified.
+    # The curve is proven free with the padding; the samples are proven on the unpadded
+    # scene with their own chords, which is conservative too.  Should that proof fail,
+    # the blends are narrowed, down to full stops at the corners, where the curve is
+    # exactly the polyline the planner certified.
     deviations = [blend_deviation * _SHRINK**k for k in range(3)] + [0.0]
+    chords = None if scene is None else _Chords(ChordChecker(scene),
+                                                ChordChecker(scene.unpadded()))
     for attempt, deviation in enumerate(deviations):
         try:
-            traj = _retime_once(robot, path, waypoints, scene, used, deviation, settings, clock,
-                                tcp_limit)
+            traj = _retime_once(robot, path, waypoints, chords, used, deviation, settings,
+                                clock, tcp_limit)
             break
         except TrajectoryCollision as exc:
             if used != "linear-blend" or attempt == len(deviations) - 1:
@@ -317,22 +281,35 @@ def _check_sample_count(samples: int, duration_s: float, settings: RetimeSetting
         )
 
 
-def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray, scene, used: str,
-                 deviation: float, settings: RetimeSettings, clock: _Clock,
+@dataclass(frozen=True)
+class _Chords:
+    """The chord checkers of one retime call: the scene's, and its unpadded scene's."""
+
+    padded: ChordChecker
+    free: ChordChecker
+
+
+def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray,
+                 chords: _Chords | None, used: str, deviation: float,
+                 settings: RetimeSettings, clock: _Clock,
                  tcp_limit: TcpSpeedLimit | None = None) -> Trajectory:
-    """One curve, timed and verified (raises TrajectoryCollision on a colliding sample)."""
+    """One curve, timed and verified (raises TrajectoryCollision where the samples cannot
+    be proven free).  ``chords``: the chord checkers (None: no collision checks)."""
     rate_hz = settings.rate_hz
     v_lim = robot.v_max * settings.velocity_scale
     a_lim = robot.a_max * settings.acceleration_scale
     if len(waypoints) == 1:
         pieces: list = []
         t, q, qd, qdd = np.zeros(1), waypoints.copy(), np.zeros((1, 6)), np.zeros((1, 6))
+        s, starts = None, ()
     else:
         if used == "linear-blend":
-            pieces = _blended_pieces(waypoints, scene, deviation, clock)
+            pieces = _blended_pieces(waypoints, chords, deviation, clock)
         else:
-            pieces = [_checked_spline(waypoints, scene, clock)]
-        t, q, qd, qdd = _time_pieces(pieces, v_lim, a_lim, settings, clock, tcp_limit)
+            pieces = [_checked_spline(waypoints, chords, clock)]
+        t, q, qd, qdd, s, starts = _time_pieces(pieces, v_lim, a_lim, settings, clock,
+                                                tcp_limit)
+    t_verify = time.perf_counter()
     traj = Trajectory(
         duration_s=float(t[-1]),
         rate_hz=float(rate_hz),
@@ -346,14 +323,19 @@ def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray, scene, u
         acceleration_limits=np.array(robot.a_max, dtype=float),
         velocity_scale=float(settings.velocity_scale),
         acceleration_scale=float(settings.acceleration_scale),
-        retime_time_s=time.perf_counter() - clock.t_start,
+        retime_time_s=t_verify - clock.t_start,
         pieces=tuple(pieces),
+        s=s,
+        piece_starts=starts,
     )
     clock.check("verifying the trajectory")
-    verify_trajectory(traj, robot, scene, time_limit_s=clock.left())
+    verify_trajectory(traj, robot, None if chords is None else chords.padded.scene,
+                      time_limit_s=clock.left(), chords=None if chords is None else chords.free)
     if tcp_limit is not None:
         verify_tcp_speed(traj, tcp_limit.tcp_positions(traj.q), tcp_limit.speed_m_s)
-    return traj
+    t_end = time.perf_counter()
+    return dataclasses.replace(traj, retime_time_s=t_end - clock.t_start,
+                               verify_time_s=t_end - t_verify)
 
 
 def _check_path(robot: Robot, path: np.ndarray) -> np.ndarray:
@@ -372,22 +354,23 @@ def _check_path(robot: Robot, path: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ curves
-def _first_collision(curve, scene, clock: _Clock) -> float | None:
-    """Path parameter of the first invalid state on the curve, or None if it passes."""
-    if scene is None:
+def _first_collision(curve, chords: _Chords | None, clock: _Clock) -> Uncertified | None:
+    """The first chord of the curve that cannot be proven free with the padding (its
+    straight stretches: at least without), or None if it passes."""
+    if chords is None:
         return None
     clock.check("checking the curve")
-    s, q = sample_curve(curve, CHECK_STEP)
-    check = dense_check_until(scene, q, CHECK_STEP, clock.deadline)
-    if check is None:
-        raise clock.expired("checking the curve")
-    if check.ok:
-        return None
-    log.debug("curve check failed at s=%.4f: %s", s[check.index], check.reason)
-    return float(s[check.index])
+    try:
+        failed = certify_curve(chords.padded, curve, clock.deadline, chords.free)
+    except TimeoutError:
+        raise clock.expired("checking the curve") from None
+    if failed is not None:
+        log.debug("curve not certified on s in [%.4f, %.4f] (margin %.3g m)", failed.s0,
+                  failed.s1, failed.margin_m)
+    return failed
 
 
-def _blended_pieces(waypoints: np.ndarray, scene, deviation: float,
+def _blended_pieces(waypoints: np.ndarray, chords: _Chords | None, deviation: float,
                     clock: _Clock) -> list[BlendedPath]:
     """Blended curves between full stops, with every blend shrunk until the curve is free."""
     n = len(waypoints)
@@ -409,21 +392,24 @@ def _blended_pieces(waypoints: np.ndarray, scene, deviation: float,
             piece = BlendedPath(
                 waypoints[a : b + 1], radii[a : b - 1] if b - a > 1 else np.zeros(0)
             )
-            s_hit = _first_collision(piece, scene, clock)
-            if s_hit is not None and failed is None:
-                failed = (piece, a, s_hit)
+            hit = _first_collision(piece, chords, clock) if failed is None else None
+            if hit is not None:
+                failed = (piece, a, hit)
             pieces.append(piece)
             offsets.append(a)
         if failed is None:
             return pieces
-        piece, a, s_hit = failed
-        corner = _corner_at(piece, s_hit)
+        piece, a, hit = failed
+        corner = _corner_at(piece, hit.s0, hit.s1)
         if corner is None:
-            seg = int(np.searchsorted(chord_parameter(piece.waypoints_q), s_hit, side="right")) - 1
+            assert chords is not None  # a failure needs a checker
+            seg = int(np.searchsorted(chord_parameter(piece.waypoints_q), hit.s0,
+                                      side="right")) - 1
             raise RetimeError(
                 f"the input path itself is not collision-free near segment {a + max(seg, 0)} "
-                f"(dense check at {CHECK_STEP} rad with padding {scene.padding} m); re-plan "
-                "with this scene and padding, or pass the scene the path was planned in"
+                f"(the certified motion checker cannot prove it free, even without the "
+                f"padding of {chords.padded.scene.padding} m); re-plan with this scene and "
+                "padding, or pass the scene the path was planned in"
             )
         k = a + corner - 1
         scale[k] = scale[k] * _SHRINK if scale[k] > 1e-3 else 0.0
@@ -438,22 +424,23 @@ def _turns(waypoints: np.ndarray, i: int) -> bool:
     return bool(a @ b < (1.0 - 1e-12) * np.linalg.norm(a) * np.linalg.norm(b))
 
 
-def _corner_at(piece: BlendedPath, s: float) -> int | None:
-    """Local corner index whose arc contains the parameter s (rad), else None."""
-    for i, (s0, s1) in piece.corner_spans.items():
-        if s0 - 1e-9 <= s <= s1 + 1e-9:
+def _corner_at(piece: BlendedPath, s0: float, s1: float) -> int | None:
+    """Local index of the first corner whose arc meets [s0, s1] (rad), else None."""
+    for i, (a, b) in piece.corner_spans.items():
+        if a - 1e-9 <= s1 and s0 <= b + 1e-9:
             return i
     return None
 
 
-def _checked_spline(waypoints: np.ndarray, scene, clock: _Clock):
+def _checked_spline(waypoints: np.ndarray, chords: _Chords | None, clock: _Clock):
     """Cubic spline through the waypoints, densified on the polyline where it collides."""
     wp = waypoints
     for _ in range(_MAX_REPAIRS):
         curve = spline_path(wp)
-        s_hit = _first_collision(curve, scene, clock)
-        if s_hit is None:
+        hit = _first_collision(curve, chords, clock)
+        if hit is None:
             return curve
+        s_hit = 0.5 * (hit.s0 + hit.s1)
         k = int(
             np.clip(np.searchsorted(curve.ss_waypoints, s_hit, side="right") - 1, 0, len(wp) - 2)
         )
@@ -499,78 +486,40 @@ def _gridpoints(curve) -> np.ndarray:
     return np.unique(grid)
 
 
-class _IntervalVelocityConstraint(toppra.constraint.JointVelocityConstraint):
-    """toppra's joint velocity limit, made to hold *between* gridpoints on a BlendedPath.
-
-    toppra bounds x = sd^2 at each gridpoint s_i by ``(v_j / |q'_j(s_i)|)^2``, and its
-    parameterisation moves x linearly in s between gridpoints.  On an arc |q'_j| varies,
-    so the joint speed sd |q'_j| can exceed v_j between two gridpoints (by about 0.1 % at
-    the 0.05 rad arc spacing, which broke the limits where the speed limit binds on an
-    arc, at low velocity scales).  Here x_i is bounded with the exact maximum of
-    |q'_j| over both intervals next to s_i (:meth:`BlendedPath.max_abs_velocity`): x on
-    an interval is at most its larger end value, so sd |q'_j| <= v_j everywhere.  On
-    lines the bound is toppra's own.
-    """
-
-    def compute_constraint_params(self, path, gridpoints):
-        m = path.max_abs_velocity(gridpoints)  # (N - 1, 6), rad/rad
-        m = np.vstack([m[:1], np.maximum(m[:-1], m[1:]), m[-1:]])  # (N, 6) per gridpoint
-        v = self.vlim[:, 1]
-        with np.errstate(divide="ignore"):
-            x_max = np.min(np.where(m > 0.0, (v / m) ** 2, _TOPPRA_INFTY), axis=1)
-        xbound = np.column_stack([np.zeros(len(gridpoints)), x_max])
-        return None, None, None, None, None, None, xbound
-
-
 def solve_toppra(curve, v_lim: np.ndarray, a_lim: np.ndarray, gridpoints: np.ndarray | None = None,
-                 tcp_limit: TcpSpeedLimit | None = None):
+                 tcp_limit: TcpSpeedLimit | None = None) -> ConstAccel:
     """Time-optimal parameterisation of one curve, starting and ending at rest.
 
     Args:
-        curve: a toppra geometric path, parameter in rad.
+        curve: a geometric path with toppra's interface, parameter in rad.
         v_lim, a_lim: (6,) symmetric limits, rad/s and rad/s^2 (used as given).
         gridpoints: toppra gridpoints (default: :func:`_gridpoints`).
         tcp_limit: a TCP speed limit (used as given), or None.
 
     Returns:
-        toppra's ``ParametrizeConstAccel`` trajectory: q(t) = curve(s(t)) exactly.
+        The :class:`ConstAccel` parameterisation toppra found (its gridpoints and path
+        speeds): q(t) = curve(s(t)) exactly.
 
     Raises:
-        RetimeError: toppra found no parameterisation.
+        RetimeError: toppra failed or found no parameterisation.
     """
+    from urrrt.timing import topp  # toppra: only when a path is solved (0.9 s to import)
+
     grid = _gridpoints(curve) if gridpoints is None else gridpoints
-    velocity = (_IntervalVelocityConstraint if isinstance(curve, BlendedPath)
-                else toppra.constraint.JointVelocityConstraint)
-    constraints = [
-        velocity(np.asarray(v_lim, dtype=float)),
-        toppra.constraint.JointAccelerationConstraint(
-            np.asarray(a_lim, dtype=float),
-            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
-        ),
-    ]
-    if tcp_limit is not None:
-        constraints.append(_TcpSpeedConstraint(tcp_limit))
     try:
-        algo = toppra.algorithm.TOPPRA(
-            constraints,
-            curve,
-            gridpoints=grid,
-            solver_wrapper="seidel",
-            parametrizer="ParametrizeConstAccel",
-        )
-        out = algo.compute_trajectory(0.0, 0.0)
+        sd, code = topp.solve(curve, v_lim, a_lim, grid, isinstance(curve, BlendedPath),
+                              tcp_limit)
     except Exception as exc:  # toppra raises ValueError/AssertionError/its own errors
         raise RetimeError(
             f"toppra failed ({type(exc).__name__}: {exc}); try removing near-duplicate or "
             "back-and-forth waypoints (shortcut the path), or method='linear-blend'"
         ) from exc
-    if out is None:
+    if sd is None:
         raise RetimeError(
-            f"toppra found no feasible parameterisation (return code "
-            f"{algo.problem_data.return_code}); check that the limits are positive, try "
-            "method='linear-blend' or shortcut the path first"
+            f"toppra found no feasible parameterisation (return code {code}); check that "
+            "the limits are positive, try method='linear-blend' or shortcut the path first"
         )
-    return out
+    return ConstAccel(curve, grid, sd)
 
 
 def _time_pieces(pieces, v_lim, a_lim, settings: RetimeSettings, clock: _Clock,
@@ -582,6 +531,10 @@ def _time_pieces(pieces, v_lim, a_lim, settings: RetimeSettings, clock: _Clock,
     accelerations by c^2, so the limits still hold.  Every piece is solved before any
     sample is allocated, so a trajectory of more than :data:`MAX_SAMPLES` samples is
     refused from its exact duration.
+
+    Returns:
+        t (M,) s, q, qd, qdd (M, 6), the path parameter s (M,) rad of every sample on its
+        piece, and the sample index where each piece starts.
     """
     rate_hz = settings.rate_hz
     h = 1.0 / rate_hz
@@ -590,29 +543,33 @@ def _time_pieces(pieces, v_lim, a_lim, settings: RetimeSettings, clock: _Clock,
         clock.check("solving TOPP-RA")
         tcp = None if tcp_limit is None else dataclasses.replace(
             tcp_limit, speed_m_s=tcp_limit.speed_m_s * (1 - LIMIT_MARGIN))
-        traj = solve_toppra(piece, v_lim * (1 - LIMIT_MARGIN), a_lim * (1 - LIMIT_MARGIN),
-                            tcp_limit=tcp)
-        duration = float(traj.path_interval[1])
-        solved.append((piece, traj, duration, max(1, int(np.ceil(duration * rate_hz - 1e-9)))))
+        timing = solve_toppra(piece, v_lim * (1 - LIMIT_MARGIN), a_lim * (1 - LIMIT_MARGIN),
+                              tcp_limit=tcp)
+        duration = float(timing.path_interval[1])
+        solved.append((piece, timing, duration, max(1, int(np.ceil(duration * rate_hz - 1e-9)))))
     total = sum(steps for *_, steps in solved)
     _check_sample_count(total + 1, total * h, settings)
-    ts, qs, qds, qdds = [], [], [], []
+    ts, qs, qds, qdds, ss, starts = [], [], [], [], [], []
     offset = 0
-    for p, (piece, traj, duration, steps) in enumerate(solved):
+    for p, (piece, timing, duration, steps) in enumerate(solved):
         clock.check("sampling the trajectory")
         stretch = steps * h / duration
         k = np.arange(0 if p == 0 else 1, steps + 1)
         tau = np.minimum(k * h / stretch, duration)
-        q = traj(tau)
-        q[-1] = piece(piece.path_interval[1])  # the curve's end point, exactly
-        qd = traj(tau, 1) / stretch
+        s, sd, sdd = timing.params(tau)
+        s[-1] = piece.path_interval[1]  # the curve's end point, exactly
+        q, dq, ddq = piece(s), piece(s, 1), piece(s, 2)
+        qd = dq * (sd / stretch)[:, None]
         qd[-1] = 0.0  # toppra ends at rest (sd_end = 0); remove its rounding
         qs.append(q)
         qds.append(qd)
-        qdds.append(traj(tau, 2) / stretch**2)
+        qdds.append((ddq * sd[:, None] ** 2 + dq * sdd[:, None]) / stretch**2)
+        ss.append(s)
         ts.append((offset + k) * h)
+        starts.append(offset)
         offset += steps
-    return np.concatenate(ts), np.vstack(qs), np.vstack(qds), np.vstack(qdds)
+    return (np.concatenate(ts), np.vstack(qs), np.vstack(qds), np.vstack(qdds),
+            np.concatenate(ss), tuple(starts))
 
 
 # -------------------------------------------------------------- verification

@@ -1,23 +1,35 @@
-"""Independent verification of paths and trajectories on the unpadded meshes.
+"""Verification of paths and trajectories on the unpadded meshes.
 
-One verifier serves the pipeline, the benchmark and retiming: every check runs on
-``scene.unpadded()`` (the same robot, obstacles and tool with no margin, built once
-per scene), so "valid" always means "free under the real geometry".
+Every check runs on ``scene.unpadded()`` (the same robot, obstacles and tool with no
+margin, built once per scene), so "valid" always means "free under the real geometry".
+
+* A trajectory (retiming, the pipeline's verify stage) is *proven* free by the certified
+  motion checker: the curve its samples lie on, and the chords between consecutive
+  samples, covered by chords checked with a margin for their deviation
+  (:mod:`urrrt.timing.certify`).  Its clearance figure is the exact coal distance at
+  the samples the checker's lower bounds leave in question (:func:`trajectory_clearance`).
+* A planned path in the benchmark is checked densely and exactly (:func:`verify_path`):
+  the benchmark's truth is independent of the checker it measures.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from urrrt.collision.clearance import ObstacleClearance
 from urrrt.collision.scene import DenseCheck, Scene, dense_state_count
 from urrrt.errors import InvalidArgument, RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
+from urrrt.timing.certify import SAMPLE_TOL, ChordChecker, certify_nodes
 from urrrt.timing.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
 
 #: Relative tolerance of the limit checks: limit x (1 + VERIFY_TOL).
 VERIFY_TOL = 1e-6
@@ -26,11 +38,14 @@ ENDPOINT_TOL = 1e-6
 #: Largest joint step between densely checked states, rad.
 DENSE_STEP = 0.005
 #: Most samples of a trajectory urrrt makes, verifies or exports.  The arrays take
-#: 152 bytes a sample (t, q, qd, qdd); every sample is checked exactly on the meshes
-#: (about 0.3 ms) and, in the pipeline, its clearance computed (about 2.5 ms); export
-#: writes every sample.  :func:`urrrt.timing.retime.retime` refuses a longer trajectory
-#: before allocating it.
+#: 160 bytes a sample (t, s, q, qd, qdd); the collision proof bounds every sample (about
+#: 10 us a bounded configuration) and export writes every sample.
+#: :func:`urrrt.timing.retime.retime` refuses a longer trajectory before allocating it.
 MAX_SAMPLES = 100_000
+#: Most exact coal pair distances :func:`trajectory_clearance` computes for its figure.
+MAX_CLEARANCE_QUERIES = 48
+#: Joint step of the dense look that names the pair of an unproven stretch, rad.
+_NAME_STEP = 0.001
 #: Segments checked between two looks at the clock in :func:`dense_check_until`.
 _CHUNK = 1000
 
@@ -71,7 +86,7 @@ def dense_check_until(scene: Scene, path: np.ndarray, step: float,
 
 
 def verify_trajectory(traj: Trajectory, robot: Robot, scene=None, *,
-                      time_limit_s: float = math.inf) -> None:
+                      time_limit_s: float = math.inf, chords: ChordChecker | None = None) -> None:
     """Check a trajectory against the limits, its endpoints and the unpadded meshes.
 
     Checks, each raising :class:`RetimeError` with the first offending sample:
@@ -90,17 +105,19 @@ def verify_trajectory(traj: Trajectory, robot: Robot, scene=None, *,
     * consistency of q and qd: by the trapezoid rule for an L-Lipschitz qd,
       ``|(q[k+1] - q[k]) / h - (qd[k] + qd[k+1]) / 2| <= a_lim h / 4``;
     * start and goal equal the source path's ends to 1e-6 rad, at rest;
-    * every sample collision-free in ``scene.with_padding(0)`` (skipped when scene is None).
+    * collisions (skipped when scene is None): :func:`certify_trajectory` on
+      ``scene.unpadded()``.
 
     Args:
         traj: the trajectory, at most :data:`MAX_SAMPLES` samples.
         robot: the arm it was made for.
         scene: the scene, or None to skip the collision check.
-        time_limit_s: wall-clock limit, s, checked before every sample's collision check.
+        time_limit_s: wall-clock limit, s, of the collision proof.
+        chords: the unpadded scene's chord checker, to reuse (default: a new one).
 
     Raises:
         RetimeError: the first failed check, too many samples, or the time limit.
-        TrajectoryCollision: a colliding sample.
+        TrajectoryCollision: a stretch that cannot be proven free (naming its time and pair).
     """
     deadline = time.perf_counter() + time_limit_s
     q, qd, qdd, t = traj.q, traj.qd, traj.qdd, traj.t
@@ -155,16 +172,100 @@ def verify_trajectory(traj: Trajectory, robot: Robot, scene=None, *,
         if float(np.max(np.abs(qd[k]))) > 1e-6:
             raise RetimeError(f"the trajectory is not at rest at the {name}")
     if scene is not None:
-        free = scene.unpadded()
-        for k in range(m):
-            if time.perf_counter() > deadline:
-                raise _expired("verification", time_limit_s, f"at sample {k} of {m}")
-            if not free.is_valid(q[k]):
-                raise TrajectoryCollision(
-                    f"sample {k} (t={t[k]:.4f} s) collides: {free.explain(q[k])}; "
-                    "try method='linear-blend' with a smaller blend_deviation",
-                    float(t[k]),
-                )
+        certify_trajectory(traj, scene, time_limit_s=max(deadline - time.perf_counter(), 0.0),
+                           chords=chords)
+
+
+def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = math.inf,
+                       chords: ChordChecker | None = None) -> int:
+    """Prove the trajectory collision-free on ``scene.unpadded()`` (a proof: "free" is
+    exact or conservative).
+
+    With the curve its samples lie on (``traj.pieces`` and ``traj.s``, as
+    :func:`urrrt.timing.retime.retime` makes them), every piece is covered by chords
+    between samples, each certified by the motion checker with a margin that covers the
+    curve's deviation from it (:func:`urrrt.timing.certify.certify_nodes`): that proves
+    the continuous trajectory and the straight steps between its samples.  Without it
+    (a trajectory read from a file, or samples that are not on the recorded curve to
+    :data:`urrrt.timing.certify.SAMPLE_TOL`), each straight step between consecutive
+    samples is certified.
+
+    Args:
+        traj: the trajectory.  scene: its scene (the padding is ignored).
+        time_limit_s: wall-clock limit, s.
+        chords: ``scene.unpadded()``'s chord checker, to reuse (default: a new one).
+
+    Returns:
+        The number of chords certified.
+
+    Raises:
+        TrajectoryCollision: the first stretch that cannot be proven free; the message
+            names its time and, from a dense exact look at it, the colliding (or the
+            closest) pair.
+        RetimeError: the time limit.
+    """
+    deadline = time.perf_counter() + time_limit_s
+    free = scene.unpadded()
+    chords = ChordChecker(free) if chords is None else chords
+    q = traj.q
+    if len(q) == 1:
+        if not free.is_valid(q[0]):
+            raise TrajectoryCollision(f"the trajectory's only sample collides: "
+                                      f"{free.explain(q[0])}", float(traj.t[0]))
+        return 0
+    n = 0
+    try:
+        if _on_curve(traj):
+            for p, piece in enumerate(traj.pieces):
+                idx, s = traj.piece_samples(p)
+                failed = certify_nodes(chords, piece, s, q[idx], deadline)
+                if failed is not None:
+                    raise _unproven(free, traj, int(idx[failed.first]), int(idx[failed.last]),
+                                    failed.margin_m)
+                n += len(idx) - 1
+            return n
+        for k in range(len(q) - 1):
+            if k % 64 == 0 and time.perf_counter() > deadline:
+                raise TimeoutError
+            if not chords.check(q[k], q[k + 1], 0.0):
+                raise _unproven(free, traj, k, k + 1, 0.0)
+            n += 1
+    except TimeoutError:
+        raise _expired("verification", time_limit_s,
+                       f"in the collision proof of {len(q)} samples") from None
+    return n
+
+
+def _on_curve(traj: Trajectory) -> bool:
+    """Whether every sample of ``traj`` lies on its recorded piece to SAMPLE_TOL rad."""
+    if traj.s is None or not 0 < len(traj.piece_starts) == len(traj.pieces):
+        return False
+    for p, piece in enumerate(traj.pieces):
+        idx, s = traj.piece_samples(p)
+        if float(np.max(np.linalg.norm(piece(s) - traj.q[idx], axis=1))) > SAMPLE_TOL:
+            log.debug("the samples of piece %d are not on it: verifying the sample chords", p)
+            return False
+    return True
+
+
+def _unproven(free: Scene, traj: Trajectory, a: int, b: int,
+              margin_m: float) -> TrajectoryCollision:
+    """The error for samples a..b that could not be proven free, naming time and pair."""
+    t = traj.t
+    look = free.dense_check(traj.q[a:b + 1], _NAME_STEP)
+    if not look.ok:
+        k = a + look.index
+        return TrajectoryCollision(
+            f"the trajectory collides near t={t[k]:.4f} s (between samples {a} and {b}): "
+            f"{look.reason}; try method='linear-blend' with a smaller blend_deviation",
+            float(t[k]))
+    near = [(free.clearance(traj.q[k]), k) for k in range(a, b + 1)]
+    c, k = min(near, key=lambda x: x[0].distance)
+    return TrajectoryCollision(
+        f"the trajectory between t={t[a]:.4f} s and t={t[b]:.4f} s cannot be proven free "
+        f"with a margin of {1e3 * margin_m:.3g} mm: closest pair {c.first} - {c.second} at "
+        f"{1e3 * c.distance:.3g} mm (t={t[k]:.4f} s); try a smaller blend_deviation",
+        float(t[k]))
 
 
 def verify_tcp_speed(traj: Trajectory, p_tcp: np.ndarray, speed_m_s: float,
@@ -259,25 +360,29 @@ def verify_path(scene: Scene, path: np.ndarray, start: np.ndarray, goal: np.ndar
 
 def trajectory_clearance(scene: Scene, traj: Trajectory, *,
                          time_limit_s: float = math.inf) -> dict:
-    """Dense check of a trajectory on the unpadded meshes, and its smallest clearance.
+    """Collision proof of a trajectory on the unpadded meshes, and its smallest clearance.
 
-    Every sample and the straight joint-space steps between them are checked exactly
-    (``dense_check`` at <= :data:`DENSE_STEP` rad), and the exact distance of the moving
-    links to the obstacles is computed at every sample.  The work is bounded by
-    :data:`MAX_SAMPLES` samples and :data:`urrrt.collision.scene.MAX_DENSE_STATES` states.
+    Validity is :func:`certify_trajectory`.  The clearance figure is the exact coal
+    distance of the moving links and tool to the obstacles, minimised over the samples
+    without computing it at every sample: the checker's sphere lower bounds of every
+    (sample, robot-obstacle pair) are sorted, and coal's exact distance is computed in
+    that order until the next lower bound is no smaller than the best distance found
+    (then the figure is the exact minimum over the samples), or after
+    :data:`MAX_CLEARANCE_QUERIES` pair distances (then ``lower_bound_m`` says how far it
+    can be below the figure).
 
     Args:
         scene: the scene (its padding is reported, not applied).
         traj: the trajectory, at most :data:`MAX_SAMPLES` samples.
-        time_limit_s: wall-clock limit, s, checked between chunks of the dense check and
-            before every sample's clearance.
+        time_limit_s: wall-clock limit, s.
 
     Returns:
         A report dict: ``min_trajectory_m`` (None without obstacles), ``at_t_s``,
-        ``between`` (link, obstacle), ``padding_m``, ``dense_checked_states``, ``how``.
+        ``between`` (link, obstacle), ``lower_bound_m`` (a proven lower bound of the
+        minimum over the samples), ``padding_m``, ``certified_chords``, ``how``.
 
     Raises:
-        TrajectoryCollision: a state collides or leaves the limits.
+        TrajectoryCollision: a stretch cannot be proven free.
         RetimeError: too many samples, or the time limit.
     """
     deadline = time.perf_counter() + time_limit_s
@@ -286,28 +391,49 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
         raise RetimeError(f"the trajectory has {m} samples, more than the {MAX_SAMPLES} "
                           "urrrt verifies; retime it at a lower rate_hz or larger scales")
     bare = scene.unpadded()
-    try:
-        check = dense_check_until(bare, traj.q, DENSE_STEP, deadline)
-    except InvalidArgument as exc:
-        raise RetimeError(f"the trajectory cannot be checked densely: {exc}") from exc
-    if check is None:
-        raise _expired("the dense check of the trajectory", time_limit_s,
-                       f"({m} samples)")
-    if not check.ok:
-        raise TrajectoryCollision(f"the trajectory is invalid near t = "
-                                  f"{traj.t[check.index]:.3f} s: {check.reason}",
-                                  float(traj.t[check.index]))
-    clearance = ObstacleClearance(bare)
-    best, best_k, pair = math.inf, 0, ("", "")
-    for k, q in enumerate(traj.q):
-        if time.perf_counter() > deadline:
-            raise _expired("the clearance computation", time_limit_s, f"at sample {k} of {m}")
-        d, link, obstacle = clearance(q)
-        if d < best:
-            best, best_k, pair = d, k, (link, obstacle)
+    n_chords = certify_trajectory(traj, scene, time_limit_s=time_limit_s)
+    best, at, pair, lower, queries = _min_clearance(bare, traj.q, deadline)
     return {"min_trajectory_m": best if math.isfinite(best) else None,
-            "at_t_s": float(traj.t[best_k]), "between": list(pair),
-            "padding_m": scene.padding, "dense_checked_states": check.n_checked,
-            "how": "exact coal distance of the moving links and tool to the obstacles at every "
-                   f"trajectory sample ({len(traj.t)} at {traj.rate_hz:g} Hz), without padding; "
-                   f"samples and the steps between them densely checked at <= {DENSE_STEP} rad"}
+            "at_t_s": float(traj.t[at]), "between": list(pair),
+            "lower_bound_m": lower if math.isfinite(lower) else None,
+            "padding_m": scene.padding, "certified_chords": n_chords,
+            "how": "collision-free proven by the certified motion checker on the unpadded "
+                   f"meshes ({n_chords} sample chords covered, the curve between samples "
+                   "included); clearance: exact coal distance of the moving links and tool "
+                   f"to the obstacles, minimised over the {m} samples at {traj.rate_hz:g} Hz "
+                   f"through the checker's lower bounds ({queries} exact pair distances)"}
+
+
+def _min_clearance(bare: Scene, q: np.ndarray, deadline: float):
+    """(best m, sample index, (link, obstacle), proven lower bound m, exact queries) of the
+    robot-obstacle distance over the samples q (M, 6); see :func:`trajectory_clearance`."""
+    pairs = np.array(ObstacleClearance(bare).pairs, dtype=int)
+    if len(pairs) == 0:
+        return math.inf, 0, ("", ""), math.inf, 0
+    checker = bare.checker
+    lb = np.array([checker.sphere_bounds(qk)[pairs] for qk in q])  # (M, P') m, padding 0
+    order = np.argsort(lb, axis=None)
+    gm = bare.geom_model
+    gd, data = pin.GeometryData(gm), bare.robot.model.createData()
+    best, best_at, best_pair, placed = math.inf, 0, -1, -1
+    lower, queries = math.inf, 0
+    for flat in order:
+        k, i = divmod(int(flat), len(pairs))
+        if lb[k, i] >= best:
+            lower = best
+            break
+        if queries >= MAX_CLEARANCE_QUERIES or time.perf_counter() > deadline:
+            lower = float(lb[k, i])
+            break
+        if placed != k:
+            pin.updateGeometryPlacements(bare.robot.model, data, gm, gd, q[k])
+            placed = k
+        d = pin.computeDistance(gm, gd, int(pairs[i])).min_distance
+        queries += 1
+        if d < best:
+            best, best_at, best_pair = d, k, int(pairs[i])
+    else:
+        lower = best
+    names = bare.pair_names(best_pair) if best_pair >= 0 else None
+    return (best, best_at, ("", "") if names is None else (names.first, names.second),
+            min(lower, best), queries)
