@@ -267,8 +267,15 @@ def test_retime_columns(tmp_path, robot):
     travel = np.abs(np.diff(path, axis=0)).sum(axis=0)
     assert row["trajectory_duration_s"] >= np.max(travel / robot.v_max) - 1e-9
     header = list(_read_csv(tmp_path / "results.csv")[0])
-    assert header[-4:] == ["retime_ok", "retime_time_s", "trajectory_duration_s", "retime_error"]
-    assert report.summary["planners"]["urrrt-rrt_connect"]["overall"]["retime_ok"] == 1
+    assert header[-5:] == ["retime_ok", "retime_time_s", "verify_time_s",
+                           "trajectory_duration_s", "retime_error"]
+    overall = report.summary["planners"]["urrrt-rrt_connect"]["overall"]
+    assert overall["retime_ok"] == 1
+    # the two parts add up to the retime call, and the verification did run
+    assert 0 < row["verify_time_s"] and 0 < row["retime_time_s"]
+    assert overall["median_verify_ms"] == pytest.approx(row["verify_time_s"] * 1e3)
+    summary_md = (tmp_path / "summary.md").read_text()
+    assert "| table | 1/1 |" in summary_md and "median verify" in summary_md
 
 
 def test_retime_failure_is_recorded_not_raised(tmp_path, monkeypatch):

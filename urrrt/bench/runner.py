@@ -54,7 +54,11 @@ COLUMNS = (
     "shortcut_time_s", "path_length_rad", "n_waypoints", "checks", "valid", "invalid_reason",
     "load_time_s", "scene_time_s",
 )
-RETIME_COLUMNS = ("retime_ok", "retime_time_s", "trajectory_duration_s", "retime_error")
+#: ``retime_time_s``: curve, its certified check (with the padding), TOPP-RA and sampling;
+#: ``verify_time_s``: the trajectory's verification inside retime (limits, and the collision
+#: proof on the unpadded scene, :func:`urrrt.timing.verify.verify_trajectory`), s.
+RETIME_COLUMNS = ("retime_ok", "retime_time_s", "verify_time_s", "trajectory_duration_s",
+                  "retime_error")
 
 
 # ------------------------------------------------------------------ running
@@ -196,8 +200,11 @@ def _retime_fields(robot: Robot, scene: Scene, path: np.ndarray) -> dict:
         traj = retime(robot, path, scene)
     except RetimeError as exc:
         return {"retime_ok": False, "retime_time_s": time.perf_counter() - t0,
-                "trajectory_duration_s": float("nan"), "retime_error": str(exc)}
-    return {"retime_ok": True, "retime_time_s": time.perf_counter() - t0,
+                "verify_time_s": float("nan"), "trajectory_duration_s": float("nan"),
+                "retime_error": str(exc)}
+    total = time.perf_counter() - t0
+    return {"retime_ok": True, "retime_time_s": total - traj.verify_time_s,
+            "verify_time_s": traj.verify_time_s,
             "trajectory_duration_s": float(traj.duration_s), "retime_error": ""}
 
 

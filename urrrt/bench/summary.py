@@ -12,8 +12,11 @@ Statistics per (planner, family):
   plan time (planner search, and shortcut or OMPL simplifier), ms, showing where
   the time goes;
 * ``median_length_rad``: median path length of the successful runs, rad;
-* with retiming: ``retime_ok`` / ``retime_failed`` counts, ``median_retime_ms`` and
-  the median trajectory duration ``median_duration_s`` of the retimed paths.
+* with retiming: ``retime_ok`` / ``retime_failed`` counts, ``median_retime_ms`` /
+  ``p90_retime_ms`` (curve, certified curve check, TOPP-RA, sampling; all retimed runs),
+  ``median_verify_ms`` / ``p90_verify_ms`` (the trajectory's verification: limits and
+  the collision proof; the successful runs) and the median trajectory duration
+  ``median_duration_s`` of the retimed paths.
 
 The ratio is urrrt / baseline for the times (below 1 means urrrt is faster;
 ``speedup`` is its inverse) and the success and valid counts side by side.
@@ -48,7 +51,14 @@ def _stats(rows: Sequence[dict]) -> dict:
         durations = [r["trajectory_duration_s"] for r in retimed if r["retime_ok"]]
         stats["retime_ok"] = len(durations)
         stats["retime_failed"] = len(retimed) - len(durations)
-        stats["median_retime_ms"] = float(np.median([r["retime_time_s"] for r in retimed]) * 1e3)
+        retime_ms = np.array([r["retime_time_s"] for r in retimed], dtype=float) * 1e3
+        verify_ms = np.array([r["verify_time_s"] for r in retimed if r["retime_ok"]],
+                             dtype=float) * 1e3
+        stats["median_retime_ms"] = float(np.median(retime_ms))
+        stats["p90_retime_ms"] = float(np.percentile(retime_ms, 90))
+        stats["median_verify_ms"] = float(np.median(verify_ms)) if len(verify_ms) else float("nan")
+        stats["p90_verify_ms"] = (float(np.percentile(verify_ms, 90)) if len(verify_ms)
+                                  else float("nan"))
         stats["median_duration_s"] = float(np.median(durations)) if durations else float("nan")
     return stats
 
@@ -142,12 +152,24 @@ def format_summary(summary: dict) -> str:
                 f"{_fmt(s['median_length_rad'], 2)} |"
             )
     for name, data in summary["planners"].items():
-        s = data["overall"]
-        if "retime_ok" not in s:
+        if "retime_ok" not in data["overall"]:
             continue
-        lines += ["", f"Retiming ({name}): {s['retime_ok']} ok, {s['retime_failed']} failed, "
-                  f"median {_fmt(s['median_retime_ms'], 1)} ms per path, median trajectory "
-                  f"duration {_fmt(s['median_duration_s'], 3)} s."]
+        lines += ["", f"Post-processing ({name}): plan and shortcut, then retime (curve, "
+                  "certified curve check, TOPP-RA, sampling) and verify (limits, collision "
+                  "proof of the trajectory), ms per path:", "",
+                  "| family | retimed | median plan | median shortcut | median retime "
+                  "| p90 retime | median verify | p90 verify | median retime+verify "
+                  "| median duration s |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        items = list(data["families"].items()) + [("**all**", data["overall"])]
+        for family, s in items:
+            both = s["median_retime_ms"] + s["median_verify_ms"]
+            lines.append(
+                f"| {family} | {s['retime_ok']}/{s['retime_ok'] + s['retime_failed']} | "
+                f"{_fmt(s['median_search_ms'], 2)} | {_fmt(s['median_shortcut_ms'], 2)} | "
+                f"{_fmt(s['median_retime_ms'], 2)} | {_fmt(s['p90_retime_ms'], 2)} | "
+                f"{_fmt(s['median_verify_ms'], 2)} | {_fmt(s['p90_verify_ms'], 2)} | "
+                f"{_fmt(both, 2)} | {_fmt(s['median_duration_s'], 3)} |")
     ratio = summary.get("ratio")
     if ratio:
         lines += [

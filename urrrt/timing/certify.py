@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from urrrt.collision import kernels as kn
-from urrrt.collision.checker import CheckerStats, MotionChecker
+from urrrt.collision.checker import CheckerStats, MotionChecker, _exact_geometry_data
 from urrrt.timing.curves import curvature, curve_nodes, kinks
 
 log = logging.getLogger(__name__)
@@ -53,25 +53,39 @@ _BUDGET = 0.9
 _CLOCK_EVERY = 64
 
 
-def with_margin(checker: MotionChecker, margin: float) -> MotionChecker:
-    """A checker of the same scene in which every pair, self pairs included, must keep
+def derived_checker(checker: MotionChecker, scene=None, margin: float = 0.0) -> MotionChecker:
+    """A checker for ``scene`` -- the robot, obstacles and tool of ``checker.scene`` with
+    its own padding -- in which every pair, self pairs included, must also keep
     ``margin`` m more than its padding.
 
-    It shares ``checker``'s packed robot, obstacles, hulls and surface (read-only), and
-    its pinocchio/coal data for the coal fallback (each use sets the placements first;
-    like ``checker``, it is for one thread), and has its own pair padding and workspace.
-    Its coal fallback stays sound: coal's contact test keeps the scene's padding, and a
+    Padding enters a checker only through its pairs' padding and coal's security margin
+    (docs/collision.md), so the copy shares ``checker``'s packed robot, obstacles, hulls
+    and surface (read-only) and has its own pair padding and workspace.  For the same
+    scene it shares ``checker``'s pinocchio/coal data too (each coal query sets the
+    placements first; like ``checker``, it is for one thread); for another scene it has
+    data whose security margin is that scene's padding.  Its coal fallback stays sound: a
     pair coal finds apart is given ``distance - padding - margin``, which blocks the
     motion when it is not positive.
 
     Args:
-        checker: a built checker.  margin: >= 0, m.
+        checker: a built checker.  scene: default ``checker.scene``.  margin: >= 0, m.
+
+    Raises:
+        ValueError: ``scene`` has other collision pairs than ``checker.scene``.
     """
+    scene = checker.scene if scene is None else scene
+    pairs = checker.model.pairs
+    if len(scene.geom_model.collisionPairs) != len(pairs.kind):
+        raise ValueError("the scene's collision pairs differ from the checker's")
+    padding = np.where(pairs.kind == kn.PAIR_SELF, 0.0, scene.padding) + float(margin)
     out = copy.copy(checker)
-    pairs = checker.model.pairs._replace(padding=checker.model.pairs.padding + float(margin))
-    out.model = checker.model._replace(pairs=pairs)
+    out.scene = scene
+    out.model = checker.model._replace(pairs=pairs._replace(padding=padding))
     out._work = kn.make_workspace(out.model, out.max_nodes)
     out._args = kn.pack_args(out.model, out._work)
+    if scene is not checker.scene:
+        out._data = scene.robot.model.createData()
+        out._gd = _exact_geometry_data(scene)
     out.stats = CheckerStats()
     out.reset_stats()
     return out
@@ -82,11 +96,16 @@ class ChordChecker:
 
     Args:
         scene: the :class:`urrrt.collision.scene.Scene` whose padding applies.
+        source: a built checker of a scene with the same geometry (another padding)
+            whose packing is reused (default: ``scene.checker``, built on first use).
     """
 
-    def __init__(self, scene) -> None:
+    def __init__(self, scene, source: MotionChecker | None = None) -> None:
         self.scene = scene
-        self.base = scene.checker
+        if source is None:
+            self.base = scene.checker
+        else:
+            self.base = source if source.scene is scene else derived_checker(source, scene)
         weight = self.base.model.pairs.weight
         #: largest |W[p]|_2 over the pairs, m/rad (0 without pairs)
         self.lever = float(np.linalg.norm(weight, axis=1).max()) if len(weight) else 0.0
@@ -94,7 +113,8 @@ class ChordChecker:
 
     def margin(self, deviation: float) -> float:
         """The margin (m) a chord leaving the curve by ``deviation`` rad is checked with:
-        0 for 0, else the smallest DEVIATION_MARGIN x 2^k covering ``lever x deviation``."""
+        0 for 0, else the smallest DEVIATION_MARGIN x 2^k covering ``lever x deviation``
+        (inf for an infinite deviation)."""
         need = self.lever * deviation
         if need <= 0.0:
             return 0.0
@@ -104,7 +124,7 @@ class ChordChecker:
 
     def step(self, kappa: float) -> float:
         """Longest chord (rad of s) whose deviation at curvature kappa (1/rad) is covered by
-        :data:`DEVIATION_MARGIN`."""
+        :data:`DEVIATION_MARGIN` (with room for :data:`SAMPLE_TOL`)."""
         if kappa <= 0.0 or self.lever <= 0.0:
             return math.inf
         return math.sqrt(8.0 * _BUDGET * DEVIATION_MARGIN / (self.lever * kappa))
@@ -114,8 +134,12 @@ class ChordChecker:
         if margin <= 0.0:
             return self.base.check_motion(q_a, q_b)
         if margin not in self._margins:
-            self._margins[margin] = with_margin(self.base, margin)
+            self._margins[margin] = derived_checker(self.base, margin=margin)
         return self._margins[margin].check_motion(q_a, q_b)
+
+    def sphere_bounds(self, q: np.ndarray) -> np.ndarray:
+        """(P,) m: lower bounds of (distance - padding) of every pair at q (6,) rad."""
+        return self.base.sphere_bounds(q)
 
 
 @dataclass(frozen=True)

@@ -203,8 +203,10 @@ def retime(
     # the blends are narrowed, down to full stops at the corners, where the curve is
     # exactly the polyline the planner certified.
     deviations = [blend_deviation * _SHRINK**k for k in range(3)] + [0.0]
-    chords = None if scene is None else _Chords(ChordChecker(scene),
-                                                ChordChecker(scene.unpadded()))
+    chords = None
+    if scene is not None:
+        padded = ChordChecker(scene)
+        chords = _Chords(padded, ChordChecker(scene.unpadded(), padded.base))
     for attempt, deviation in enumerate(deviations):
         try:
             traj = _retime_once(robot, path, waypoints, chords, used, deviation, settings,

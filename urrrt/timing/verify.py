@@ -206,7 +206,7 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
     """
     deadline = time.perf_counter() + time_limit_s
     free = scene.unpadded()
-    chords = ChordChecker(free) if chords is None else chords
+    chords = ChordChecker(free, scene.checker) if chords is None else chords
     q = traj.q
     if len(q) == 1:
         if not free.is_valid(q[0]):
@@ -391,8 +391,9 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
         raise RetimeError(f"the trajectory has {m} samples, more than the {MAX_SAMPLES} "
                           "urrrt verifies; retime it at a lower rate_hz or larger scales")
     bare = scene.unpadded()
-    n_chords = certify_trajectory(traj, scene, time_limit_s=time_limit_s)
-    best, at, pair, lower, queries = _min_clearance(bare, traj.q, deadline)
+    chords = ChordChecker(bare, scene.checker)
+    n_chords = certify_trajectory(traj, scene, time_limit_s=time_limit_s, chords=chords)
+    best, at, pair, lower, queries = _min_clearance(bare, chords, traj.q, deadline)
     return {"min_trajectory_m": best if math.isfinite(best) else None,
             "at_t_s": float(traj.t[at]), "between": list(pair),
             "lower_bound_m": lower if math.isfinite(lower) else None,
@@ -404,14 +405,13 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
                    f"through the checker's lower bounds ({queries} exact pair distances)"}
 
 
-def _min_clearance(bare: Scene, q: np.ndarray, deadline: float):
+def _min_clearance(bare: Scene, chords: ChordChecker, q: np.ndarray, deadline: float):
     """(best m, sample index, (link, obstacle), proven lower bound m, exact queries) of the
     robot-obstacle distance over the samples q (M, 6); see :func:`trajectory_clearance`."""
     pairs = np.array(ObstacleClearance(bare).pairs, dtype=int)
     if len(pairs) == 0:
         return math.inf, 0, ("", ""), math.inf, 0
-    checker = bare.checker
-    lb = np.array([checker.sphere_bounds(qk)[pairs] for qk in q])  # (M, P') m, padding 0
+    lb = np.array([chords.sphere_bounds(qk)[pairs] for qk in q])  # (M, P') m, padding 0
     order = np.argsort(lb, axis=None)
     gm = bare.geom_model
     gd, data = pin.GeometryData(gm), bare.robot.model.createData()
