@@ -34,14 +34,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from urrrt.collision.clearance import ObstacleClearance
 from urrrt.collision.scene import Scene, iter_dense
 from urrrt.errors import ExportError, MissingDependency, RetimeError, UrrrtError
 from urrrt.io.files import atomic_write_text
 from urrrt.kinematics.robot import Robot
 from urrrt.timing.retime import MAX_RATE_HZ, MIN_RATE_HZ
 from urrrt.timing.trajectory import Trajectory, remove_duplicates
-from urrrt.timing.verify import verify_trajectory
+from urrrt.timing.verify import min_clearance, verify_trajectory
 from urrrt.transforms import wrap_angle, xyz_rpy_from_pose
 
 log = logging.getLogger(__name__)
@@ -119,12 +118,13 @@ def blend_radii(robot: Robot, targets: np.ndarray, max_blend_m: float,
     if len(targets) <= 2 or scene is None or max_blend_m == 0.0:
         return r
     r[1:-1] = np.minimum(max_blend_m, 0.5 * np.minimum(seg[:-1], seg[1:]))
-    clearance = ObstacleClearance(scene.unpadded())
     for i in range(1, len(targets) - 1):
         near = [q for states in iter_dense(targets[i - 1:i + 2], BLEND_SAMPLE_STEP)
                 for q in states if np.linalg.norm(robot.fk(q)[:3, 3] - p[i]) <= r[i]]
-        c = min((clearance(q)[0] for q in near), default=np.inf)
-        r[i] = max(0.0, min(r[i], c))
+        if near:
+            # exact: the search skips only the states whose lower bound exceeds its result
+            c = min_clearance(scene, np.array(near), max_queries=None).distance
+            r[i] = max(0.0, min(r[i], c))
     return r
 
 

@@ -390,13 +390,13 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
     if m > MAX_SAMPLES:
         raise RetimeError(f"the trajectory has {m} samples, more than the {MAX_SAMPLES} "
                           "urrrt verifies; retime it at a lower rate_hz or larger scales")
-    bare = scene.unpadded()
-    chords = ChordChecker(bare, scene.checker)
+    chords = ChordChecker(scene.unpadded(), scene.checker)
     n_chords = certify_trajectory(traj, scene, time_limit_s=time_limit_s, chords=chords)
-    best, at, pair, lower, queries = _min_clearance(bare, chords, traj.q, deadline)
-    return {"min_trajectory_m": best if math.isfinite(best) else None,
-            "at_t_s": float(traj.t[at]), "between": list(pair),
-            "lower_bound_m": lower if math.isfinite(lower) else None,
+    fig = min_clearance(scene, traj.q, deadline=deadline, chords=chords)
+    queries = fig.queries
+    return {"min_trajectory_m": fig.distance if math.isfinite(fig.distance) else None,
+            "at_t_s": float(traj.t[fig.index]), "between": [fig.link, fig.obstacle],
+            "lower_bound_m": fig.lower_bound if math.isfinite(fig.lower_bound) else None,
             "padding_m": scene.padding, "certified_chords": n_chords,
             "how": "collision-free proven by the certified motion checker on the unpadded "
                    f"meshes ({n_chords} sample chords covered, the curve between samples "
@@ -405,12 +405,47 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
                    f"through the checker's lower bounds ({queries} exact pair distances)"}
 
 
-def _min_clearance(bare: Scene, chords: ChordChecker, q: np.ndarray, deadline: float):
-    """(best m, sample index, (link, obstacle), proven lower bound m, exact queries) of the
-    robot-obstacle distance over the samples q (M, 6); see :func:`trajectory_clearance`."""
+@dataclass(frozen=True)
+class ClearanceFigure:
+    """Result of :func:`min_clearance`.
+
+    Attributes:
+        distance: the smallest exact distance found, m (inf without obstacles).
+        index: the configuration it was found at.
+        link, obstacle: the pair ("" without obstacles).
+        lower_bound: a proven lower bound of the minimum over all configurations, m
+            (equal to ``distance`` when the search was not cut short).
+        queries: exact coal pair distances computed.
+    """
+
+    distance: float
+    index: int
+    link: str
+    obstacle: str
+    lower_bound: float
+    queries: int
+
+
+def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
+                  max_queries: int | None = MAX_CLEARANCE_QUERIES,
+                  chords: ChordChecker | None = None) -> ClearanceFigure:
+    """Exact smallest distance of the moving links and tool to the obstacles over the
+    configurations q, unpadded, computed where the checker's sphere lower bounds leave it
+    in question (see :func:`trajectory_clearance`).
+
+    Args:
+        scene: the scene (its padding is ignored).  q: (M, 6) rad, M >= 1.
+        deadline: ``time.perf_counter()`` value after which the search stops.
+        max_queries: most exact pair distances (None: as many as it takes, so that
+            ``distance`` is the exact minimum).
+        chords: ``scene.unpadded()``'s chord checker, to reuse.
+    """
+    bare = scene.unpadded()
+    chords = ChordChecker(bare, scene.checker) if chords is None else chords
+    q = np.atleast_2d(np.asarray(q, dtype=float))
     pairs = np.array(ObstacleClearance(bare).pairs, dtype=int)
     if len(pairs) == 0:
-        return math.inf, 0, ("", ""), math.inf, 0
+        return ClearanceFigure(math.inf, 0, "", "", math.inf, 0)
     lb = np.array([chords.sphere_bounds(qk)[pairs] for qk in q])  # (M, P') m, padding 0
     order = np.argsort(lb, axis=None)
     gm = bare.geom_model
@@ -422,7 +457,7 @@ def _min_clearance(bare: Scene, chords: ChordChecker, q: np.ndarray, deadline: f
         if lb[k, i] >= best:
             lower = best
             break
-        if queries >= MAX_CLEARANCE_QUERIES or time.perf_counter() > deadline:
+        if (max_queries is not None and queries >= max_queries) or time.perf_counter() > deadline:
             lower = float(lb[k, i])
             break
         if placed != k:
@@ -435,5 +470,5 @@ def _min_clearance(bare: Scene, chords: ChordChecker, q: np.ndarray, deadline: f
     else:
         lower = best
     names = bare.pair_names(best_pair) if best_pair >= 0 else None
-    return (best, best_at, ("", "") if names is None else (names.first, names.second),
-            min(lower, best), queries)
+    return ClearanceFigure(best, best_at, "" if names is None else names.first,
+                           "" if names is None else names.second, min(lower, best), queries)

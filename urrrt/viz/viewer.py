@@ -158,12 +158,9 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
     """
     import meshcat.geometry as g
     from meshcat.animation import Animation
-    from pinocchio.visualize import MeshcatVisualizer
 
     robot = scene.robot
-    viz = MeshcatVisualizer(robot.model, None, robot.visual_model)
-    viz.initViewer(viewer=vis)
-    viz.loadViewerModel(rootNodeName=robot.name)
+    nodes = _draw_robot(vis, robot)
     x, y, z = CAMERA_POSITION  # the camera's parent frame is three.js y-up: (x, z, -y)
     vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
     vis["/Grid"].set_property("visible", False)  # the floor, if any, is drawn as a slab
@@ -193,8 +190,6 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
             vis["waypoints"][f"{i:03d}"].set_object(marker, mat)
             vis["waypoints"][f"{i:03d}"].set_transform(_translation(robot.fk(q)[:3, 3]))
 
-    nodes = [(viz.getViewerNodeName(v, pin.GeometryType.VISUAL), k)
-             for k, v in enumerate(robot.visual_model.geometryObjects)]
     tool_node = "tool_shape" if scene.tool is not None else None
     gdata = pin.GeometryData(robot.visual_model)
     data = robot.model.createData()
@@ -243,6 +238,42 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
                 if part_objects:
                     place_parts(frame, traj.q[k], k)
         vis.set_animation(anim, play=True, repetitions=1000)
+
+
+def _draw_robot(vis, robot) -> list[tuple[str, int]]:
+    """Draw the robot's visual geometries, meshes decimated (:mod:`urrrt.viz.meshes`), at
+    ``<robot name>/visuals/<geometry name>`` (pinocchio's node names).
+
+    Returns:
+        (node name, visual geometry index) of every geometry drawn.
+    """
+    import coal
+    import meshcat.geometry as g
+
+    from urrrt.viz.meshes import decimated_mesh
+
+    nodes = []
+    for k, geom in enumerate(robot.visual_model.geometryObjects):
+        mesh = decimated_mesh(geom)
+        if mesh is not None:
+            obj = g.TriangularMeshGeometry(*mesh)
+        elif isinstance(geom.geometry, coal.ShapeBase):
+            # pinocchio.visualize takes 1.6 s to import: only for a primitive shape
+            from pinocchio.visualize import MeshcatVisualizer
+
+            obj = MeshcatVisualizer(robot.model, None, robot.visual_model).loadPrimitive(geom)
+        else:
+            log.warning("visual geometry %s (%s) is not drawn", geom.name,
+                        type(geom.geometry).__name__)
+            continue
+        rgba = np.asarray(geom.meshColor, dtype=float)
+        material = g.MeshPhongMaterial(color=int(np.dot(np.round(rgba[:3] * 255), [65536, 256, 1])))
+        if rgba[3] < 1.0:
+            material.transparent, material.opacity = True, float(rgba[3])
+        node = f"{robot.name}/visuals/{geom.name}"
+        vis[node].set_object(obj, material)
+        nodes.append((node, k))
+    return nodes
 
 
 def _translation(p) -> np.ndarray:

@@ -1,0 +1,107 @@
+"""Decimated robot meshes for the replay: vertex clustering, cached on disk per mesh file.
+
+The UR visual meshes are COLLADA files of 1,000-30,000 triangles each; inlined as they
+are, they made replay.html 9.9 MB.  Vertex clustering (Rossignac and Borrel, 1993)
+snaps every vertex to a cubic grid of :data:`VOXEL_M`, merges the vertices of a cell
+into their mean and drops the triangles that collapse.  Every output vertex is the mean
+of input vertices of one cell, so it lies within ``sqrt(3) x VOXEL_M`` of the surface
+it replaces.  The result is kept in ``$XDG_CACHE_HOME/urrrt/replay-meshes`` (default
+``~/.cache``), keyed by the file's path, size, modification time, scale and the voxel:
+each mesh file is decimated once.  Lengths in m.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+log = logging.getLogger(__name__)
+
+#: Grid cell of the vertex clustering, m: about a pixel of a 1 m arm on a full-HD screen.
+VOXEL_M = 0.004
+#: Cache format version, part of every key.
+_VERSION = 1
+
+
+def cluster_vertices(vertices: np.ndarray, faces: np.ndarray,
+                     voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex clustering of a triangle mesh.
+
+    Args:
+        vertices: (V, 3) m.  faces: (F, 3) vertex indices.  voxel: grid cell, m (> 0).
+
+    Returns:
+        (V', 3) float32 vertices, each the mean of the input vertices of one grid cell,
+        and (F', 3) uint32 faces: the input faces mapped to their cells, without the
+        ones that collapsed (two corners in one cell) or repeat another face.
+    """
+    vertices = np.asarray(vertices, dtype=float)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    cells = np.floor(vertices / voxel).astype(np.int64)
+    _, cell_of, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    cell_of = cell_of.reshape(-1)
+    sums = np.zeros((len(counts), 3))
+    np.add.at(sums, cell_of, vertices)
+    merged = sums / counts[:, None]
+    mapped = cell_of[faces]
+    keep = ((mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2])
+            & (mapped[:, 2] != mapped[:, 0]))
+    mapped = mapped[keep]
+    _, first = np.unique(np.sort(mapped, axis=1), axis=0, return_index=True)
+    mapped = mapped[np.sort(first)]
+    used, remap = np.unique(mapped, return_inverse=True)
+    return merged[used].astype(np.float32), remap.reshape(-1, 3).astype(np.uint32)
+
+
+def _bvh_arrays(bvh) -> tuple[np.ndarray, np.ndarray]:
+    """(V, 3) vertices m and (F, 3) faces of a coal BVH mesh."""
+    vertices = np.asarray(bvh.vertices(), dtype=float)
+    faces = np.array([[t[0], t[1], t[2]] for t in map(bvh.tri_indices, range(bvh.num_tris))],
+                     dtype=np.int64).reshape(-1, 3)
+    return vertices, faces
+
+
+def _cache_file(geom: pin.GeometryObject, voxel: float) -> Path | None:
+    """The cache file of a geometry loaded from a mesh file (None: no file to key on)."""
+    path = Path(geom.meshPath) if geom.meshPath else None
+    if path is None or not path.is_file():
+        return None
+    st = path.stat()
+    scale = ",".join(f"{s:.9g}" for s in np.asarray(geom.meshScale, dtype=float))
+    key = f"{_VERSION}|{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|{scale}|{voxel:.9g}"
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return root / "urrrt" / "replay-meshes" / (hashlib.sha1(key.encode()).hexdigest() + ".npz")
+
+
+def decimated_mesh(geom: pin.GeometryObject,
+                   voxel: float = VOXEL_M) -> tuple[np.ndarray, np.ndarray] | None:
+    """The clustered (vertices, faces) of a mesh geometry (in its own frame, scale
+    applied), from the cache when it holds them; None for a primitive shape.
+
+    A cache that cannot be read or written is skipped (logged at debug level).
+    """
+    if not isinstance(geom.geometry, coal.BVHModelBase):
+        return None
+    cache = _cache_file(geom, voxel)
+    if cache is not None and cache.is_file():
+        try:
+            with np.load(cache) as data:
+                return data["vertices"], data["faces"]
+        except (OSError, ValueError, KeyError) as exc:
+            log.debug("replay mesh cache %s unreadable: %s", cache, exc)
+    vertices, faces = cluster_vertices(*_bvh_arrays(geom.geometry), voxel)
+    if cache is not None:
+        try:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cache.with_name(f"{cache.stem}.{os.getpid()}.tmp.npz")
+            np.savez(tmp, vertices=vertices, faces=faces)
+            os.replace(tmp, cache)
+        except OSError as exc:
+            log.debug("replay mesh cache %s not written: %s", cache, exc)
+    return vertices, faces
