@@ -20,9 +20,10 @@ chords between nodes ``s_0 < s_1 < ... < s_m``:
 A trajectory's samples lie on its pieces (``q[k] = piece(s[k])``, checked to
 :data:`SAMPLE_TOL`), so the chords between consecutive samples -- what a controller
 streams -- lie in the same convex tube of radius ``delta`` around the covering chord,
-and are proven with the curve.  Margins are :data:`DEVIATION_MARGIN` or larger powers
-of two of it; the chords are cut so that the first one suffices except where two
-consecutive samples are already farther apart.
+and are proven with the curve.  The margin is :data:`DEVIATION_MARGIN`; where two
+consecutive samples are so far apart on a curved stretch that their chord leaves the
+curve by more, the curve between them is proven with finer chords and the straight
+step between the samples as a segment of its own.
 """
 
 from __future__ import annotations
@@ -111,16 +112,15 @@ class ChordChecker:
         self.lever = float(np.linalg.norm(weight, axis=1).max()) if len(weight) else 0.0
         self._margins: dict[float, MotionChecker] = {}
 
-    def margin(self, deviation: float) -> float:
+    def margin(self, deviation: float) -> float | None:
         """The margin (m) a chord leaving the curve by ``deviation`` rad is checked with:
-        0 for 0, else the smallest DEVIATION_MARGIN x 2^k covering ``lever x deviation``
-        (inf for an infinite deviation)."""
+        0 for 0, DEVIATION_MARGIN where it covers ``lever x deviation``, else None (the
+        chord must be split: a larger margin would soon exceed the smallest distance of
+        the arm's own links, 19.8 mm between the UR5's wrist_2_link and ee_link)."""
         need = self.lever * deviation
         if need <= 0.0:
             return 0.0
-        if not math.isfinite(need):
-            return math.inf
-        return DEVIATION_MARGIN * 2.0 ** max(0, math.ceil(math.log2(need / DEVIATION_MARGIN)))
+        return DEVIATION_MARGIN if need <= DEVIATION_MARGIN else None
 
     def step(self, kappa: float) -> float:
         """Longest chord (rad of s) whose deviation at curvature kappa (1/rad) is covered by
@@ -209,7 +209,11 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         margin = checker.margin(deviation)
         if n_chords % _CLOCK_EVERY == 0 and time.perf_counter() > deadline:
             raise TimeoutError("certification stopped at its deadline")
-        ok = math.isfinite(margin) and checker.check(c[i], c[j], margin)
+        if margin is None:  # one interval, too curved for the margin (j == i + 1)
+            ok = _split(checker, curve, s[i], s[j], k_max, q, i, deadline, fallback)
+            margin = DEVIATION_MARGIN
+        else:
+            ok = checker.check(c[i], c[j], margin)
         if not ok and margin == 0.0 and fallback is not None:
             ok = fallback.check(c[i], c[j], 0.0)
             log.info("a straight stretch (s in [%.4f, %.4f] rad) could not be proven free with "
@@ -219,6 +223,21 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         n_chords += 1
         i = j
     return None
+
+
+def _split(checker: ChordChecker, curve, s0: float, s1: float, kappa: float,
+           q: np.ndarray | None, i: int, deadline: float,
+           fallback: ChordChecker | None) -> bool:
+    """An interval whose chord leaves the curve by more than the margin covers: the
+    curve on [s0, s1] as finer chords, and the straight step between the two points
+    ``q[i], q[i + 1]`` (when given) as a segment of its own."""
+    if not math.isfinite(kappa):
+        return False
+    n = max(2, math.ceil((s1 - s0) / checker.step(kappa)))
+    if q is not None and not checker.check(q[i], q[i + 1], 0.0):
+        return False
+    return certify_nodes(checker, curve, np.linspace(s0, s1, n + 1), None, deadline,
+                         fallback) is None
 
 
 def certify_curve(checker: ChordChecker, curve, deadline: float = math.inf,
