@@ -229,8 +229,9 @@ class BlendedPath:
             pts.append(np.linspace(s0, s1, m + 1)[1:])
         return np.concatenate(pts)
 
-    def gridpoints(self, ds: float, dphi: float = 0.05, eps: float = 1e-7) -> np.ndarray:
-        """Toppra gridpoints: lines at <= ds, arcs at <= min(ds, R dphi) rad.
+    def gridpoints(self, ds: float, dphi: float = 0.05, eps: float = 1e-7,
+                   line_ds: float | None = None) -> np.ndarray:
+        """Toppra gridpoints: lines at <= line_ds (default ds), arcs at <= min(ds, R dphi) rad.
 
         The second derivative jumps at every breakpoint b.  toppra imposes the
         constraints at gridpoints, so b gets a twin at ``b - eps``: the stage ending
@@ -240,7 +241,8 @@ class BlendedPath:
         pts = [np.array([0.0])]
         for k in range(len(self._kinds)):
             s0, s1 = self.s_breaks[k], self.s_breaks[k + 1]
-            h = ds if self._kinds[k] == 0 else min(ds, self._data[k][3] * dphi)
+            h = (ds if line_ds is None else line_ds) if self._kinds[k] == 0 else min(
+                ds, self._data[k][3] * dphi)
             m = max(1, int(np.ceil((s1 - s0) / h)))
             grid = np.linspace(s0, s1, m + 1)[1:]
             if k + 1 < len(self._kinds) and s1 - s0 > 4 * eps:

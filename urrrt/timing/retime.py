@@ -77,6 +77,10 @@ METHODS = ("auto", "linear-blend", "spline")
 LIMIT_MARGIN = 1e-3
 _MAX_REPAIRS = 12
 _SHRINK = 0.3
+#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing.
+LINE_GRID_FACTOR = 2.5
+#: Gridpoints at the arc spacing next to each end of a BlendedPath.
+END_GRID_STEPS = 10
 #: Most toppra gridpoints of one curve (toppra needs about 1.4 kB and 70 us a gridpoint;
 #: at <= 0.02 rad a gridpoint this is a curve of about 2000 rad).
 MAX_GRIDPOINTS = 100_000
@@ -475,7 +479,17 @@ def _gridpoints(curve) -> np.ndarray:
             "or split the motion)"
         )
     if isinstance(curve, BlendedPath):
-        return curve.gridpoints(ds)
+        # On a line q' is constant and q'' = 0: toppra's constraints are the same at every
+        # gridpoint, and the time-optimal x = sd^2 is piecewise linear in s there, which
+        # its constant-acceleration intervals represent; a coarser grid costs (almost) no
+        # time (the same durations to the 8 ms period on the bench) and toppra's time is
+        # proportional to the gridpoints.  Near the two ends, where the piece starts and
+        # stops at rest, the grid stays at ds: the accelerating stretch can be shorter
+        # than a coarse interval at low scales.
+        ends = np.arange(0.0, min(END_GRID_STEPS * ds, 0.5 * s_end), ds)
+        grid = np.unique(np.concatenate([curve.gridpoints(ds, line_ds=LINE_GRID_FACTOR * ds),
+                                         ends, s_end - ends]))
+        return grid[np.concatenate([[True], np.diff(grid) > 1e-9])]
     knots = curve.ss_waypoints
     grid = np.concatenate(
         [
