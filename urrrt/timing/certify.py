@@ -50,6 +50,9 @@ DEVIATION_MARGIN = 1e-3
 SAMPLE_TOL = 1e-9
 #: Fraction of DEVIATION_MARGIN the curvature term may use (the rest covers SAMPLE_TOL).
 _BUDGET = 0.9
+#: Joint step of the dense exact check of a straight stretch the checker cannot prove, rad
+#: (the benchmark's validation step).
+DENSE_LINE_STEP = 0.005
 #: Chords certified between two looks at the clock.
 _CLOCK_EVERY = 64
 
@@ -99,10 +102,16 @@ class ChordChecker:
         scene: the :class:`urrrt.collision.scene.Scene` whose padding applies.
         source: a built checker of a scene with the same geometry (another padding)
             whose packing is reused (default: ``scene.checker``, built on first use).
+        dense_lines: see :meth:`check_line`.
     """
 
-    def __init__(self, scene, source: MotionChecker | None = None) -> None:
+    def __init__(self, scene, source: MotionChecker | None = None, *,
+                 dense_lines: bool = False) -> None:
         self.scene = scene
+        #: whether :meth:`check_line` falls back to a dense exact check
+        self.dense_lines = dense_lines
+        #: straight stretches :meth:`check_line` checked densely
+        self.dense_lines_used = 0
         if source is None:
             self.base = scene.checker
         else:
@@ -136,6 +145,27 @@ class ChordChecker:
         if margin not in self._margins:
             self._margins[margin] = derived_checker(self.base, margin=margin)
         return self._margins[margin].check_motion(q_a, q_b)
+
+    def check_line(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
+        """The last word on a straight stretch of a curve that another checker could not
+        prove: certified here, else -- with ``dense_lines`` -- the dense exact check of
+        this scene at :data:`DENSE_LINE_STEP` rad, counted in :attr:`dense_lines_used`.
+
+        A straight stretch of a retimed curve lies on a segment of the planned path.  The
+        planner certified that segment, but a stretch of it (the shortcut cuts segments
+        at interpolated points) is not always certified again: the checker's bisection
+        starts from other nodes, and stops at ``min_step`` where a hull bound stays
+        negative (seen on the demo: forearm_link 10.3 mm from the wall, unpadded).
+        """
+        if self.check(q_a, q_b, 0.0):
+            return True
+        if not self.dense_lines:
+            return False
+        self.dense_lines_used += 1
+        log.info("a straight stretch the checker cannot prove free is checked densely at "
+                 "%g rad (no padding)", DENSE_LINE_STEP)
+        return bool(self.scene.unpadded().dense_check(np.array([q_a, q_b]),
+                                                      DENSE_LINE_STEP).ok)
 
     def sphere_bounds(self, q: np.ndarray) -> np.ndarray:
         """(P,) m: lower bounds of (distance - padding) of every pair at q (6,) rad."""
@@ -175,9 +205,8 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         s: (M >= 2,) increasing path parameters, rad.
         q: (M, 6) points that should lie on the curve at ``s`` (rad), or None.
         deadline: ``time.perf_counter()`` value after which :class:`TimeoutError` is raised.
-        fallback: a straight chord ``checker`` cannot prove is tried on this one too
-            (retiming: the unpadded scene, for a planner segment that passes closer than
-            the padding where the checker's bisection is cut at ``min_step``).
+        fallback: a straight chord ``checker`` cannot prove is given to its
+            :meth:`ChordChecker.check_line` (retiming: the unpadded scene).
 
     Returns:
         None when every chord is certified, else the first :class:`Uncertified` chord.
@@ -215,9 +244,7 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         else:
             ok = checker.check(c[i], c[j], margin)
         if not ok and margin == 0.0 and fallback is not None:
-            ok = fallback.check(c[i], c[j], 0.0)
-            log.info("a straight stretch (s in [%.4f, %.4f] rad) could not be proven free with "
-                     "the padding; it is free without", s[i], s[j])
+            ok = fallback.check_line(c[i], c[j])
         if not ok:
             return Uncertified(i, j, float(s[i]), float(s[j]), margin)
         n_chords += 1

@@ -210,7 +210,7 @@ def retime(
     chords = None
     if scene is not None:
         padded = ChordChecker(scene)
-        chords = _Chords(padded, ChordChecker(scene.unpadded(), padded.base))
+        chords = _Chords(padded, ChordChecker(scene.unpadded(), padded.base, dense_lines=True))
     for attempt, deviation in enumerate(deviations):
         try:
             traj = _retime_once(robot, path, waypoints, chords, used, deviation, settings,

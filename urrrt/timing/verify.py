@@ -26,7 +26,7 @@ from urrrt.collision.clearance import ObstacleClearance
 from urrrt.collision.scene import DenseCheck, Scene, dense_state_count
 from urrrt.errors import InvalidArgument, RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
-from urrrt.timing.certify import SAMPLE_TOL, ChordChecker, certify_nodes
+from urrrt.timing.certify import DENSE_LINE_STEP, SAMPLE_TOL, ChordChecker, certify_nodes
 from urrrt.timing.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -206,7 +206,7 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
     """
     deadline = time.perf_counter() + time_limit_s
     free = scene.unpadded()
-    chords = ChordChecker(free, scene.checker) if chords is None else chords
+    chords = ChordChecker(free, scene.checker, dense_lines=True) if chords is None else chords
     q = traj.q
     if len(q) == 1:
         if not free.is_valid(q[0]):
@@ -218,7 +218,7 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
         if _on_curve(traj):
             for p, piece in enumerate(traj.pieces):
                 idx, s = traj.piece_samples(p)
-                failed = certify_nodes(chords, piece, s, q[idx], deadline)
+                failed = certify_nodes(chords, piece, s, q[idx], deadline, chords)
                 if failed is not None:
                     raise _unproven(free, traj, int(idx[failed.first]), int(idx[failed.last]),
                                     failed.margin_m)
@@ -227,7 +227,7 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
         for k in range(len(q) - 1):
             if k % 64 == 0 and time.perf_counter() > deadline:
                 raise TimeoutError
-            if not chords.check(q[k], q[k + 1], 0.0):
+            if not chords.check_line(q[k], q[k + 1]):
                 raise _unproven(free, traj, k, k + 1, 0.0)
             n += 1
     except TimeoutError:
@@ -390,7 +390,7 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
     if m > MAX_SAMPLES:
         raise RetimeError(f"the trajectory has {m} samples, more than the {MAX_SAMPLES} "
                           "urrrt verifies; retime it at a lower rate_hz or larger scales")
-    chords = ChordChecker(scene.unpadded(), scene.checker)
+    chords = ChordChecker(scene.unpadded(), scene.checker, dense_lines=True)
     n_chords = certify_trajectory(traj, scene, time_limit_s=time_limit_s, chords=chords)
     fig = min_clearance(scene, traj.q, deadline=deadline, chords=chords)
     queries = fig.queries
@@ -398,11 +398,14 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
             "at_t_s": float(traj.t[fig.index]), "between": [fig.link, fig.obstacle],
             "lower_bound_m": fig.lower_bound if math.isfinite(fig.lower_bound) else None,
             "padding_m": scene.padding, "certified_chords": n_chords,
+            "dense_checked_lines": chords.dense_lines_used,
             "how": "collision-free proven by the certified motion checker on the unpadded "
                    f"meshes ({n_chords} sample chords covered, the curve between samples "
-                   "included); clearance: exact coal distance of the moving links and tool "
-                   f"to the obstacles, minimised over the {m} samples at {traj.rate_hz:g} Hz "
-                   f"through the checker's lower bounds ({queries} exact pair distances)"}
+                   f"included; {chords.dense_lines_used} straight stretch(es) it could not "
+                   f"prove checked densely at {DENSE_LINE_STEP} rad); clearance: exact coal "
+                   "distance of the moving links and tool to the obstacles, minimised over "
+                   f"the {m} samples at {traj.rate_hz:g} Hz through the checker's lower "
+                   f"bounds ({queries} exact pair distances)"}
 
 
 @dataclass(frozen=True)
