@@ -164,3 +164,30 @@ def test_a_margin_checker_keeps_the_margin_on_every_pair(robot):
         elif scene.check_motion(q_a, q_b):
             rejected_by_margin += 1
     assert certified > 5 and rejected_by_margin > 0
+
+
+def test_samples_too_far_apart_on_an_arc_are_split_and_still_proven(robot, monkeypatch):
+    """At 10 Hz and full speed, consecutive samples on a tight blend are farther apart
+    than the 1 mm margin covers: the arc between them and the straight step between them
+    are proven separately; the result agrees with the independent model."""
+    import urrrt.timing.certify as certify
+
+    calls = []
+    split = certify._split
+
+    def counting(*args, **kwargs):
+        calls.append(args[2:4])
+        return split(*args, **kwargs)
+
+    monkeypatch.setattr(certify, "_split", counting)
+    obstacles = (Box("crate", (-0.5, -0.45, 0.2), (0.2, 0.2, 0.4)),)
+    scene = Scene(robot, obstacles, padding=0.0)
+    traj = retime(robot, L_PATH, scene, RetimeSettings(
+        velocity_scale=1.0, acceleration_scale=1.0, rate_hz=10.0, blend_deviation=0.01))
+    calls.clear()
+    certify_trajectory(traj, scene)
+    assert calls  # the split path ran
+    truth = build_truth(robot, obstacles)
+    assert all(_dense_curve_free(truth, piece) for piece in traj.pieces)
+    for a, b in zip(traj.q[:-1], traj.q[1:], strict=True):
+        assert all(not truth.collides(a + t * (b - a)) for t in np.linspace(0, 1, 11))
