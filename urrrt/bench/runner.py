@@ -78,7 +78,8 @@ class BenchSettings:
         baseline: "ompl" or "none".
         baseline_seeds: baseline seeds per problem (None: same as ``seeds``).
         retime: also retime urrrt's paths with :func:`urrrt.timing.retime.retime`.
-        warmup: run one untimed plan first (JIT compilation, caches).
+        warmup: run one untimed plan first (JIT compilation, caches), and with
+            ``retime`` retime its path (the import of toppra).
         shortcut_iterations: random shortcut attempts after planning (None: the
             :class:`urrrt.planning.shortcut.ShortcutSettings` default).
     """
@@ -288,7 +289,9 @@ def run_bench(
         for problem, robot, load_time_s, scene, scene_time_s in prepared:
             if settings.warmup and warmup_s is None:
                 t0 = time.perf_counter()
-                runner(scene, problem, 0)
+                first = runner(scene, problem, 0)
+                if settings.retime and first.success:  # imports toppra (0.6 s) untimed
+                    _retime_fields(robot, scene, first.path)
                 warmup_s = time.perf_counter() - t0
             for i, (planner, run, n_seeds) in enumerate(jobs):
                 for seed in range(n_seeds):
