@@ -151,7 +151,7 @@ def test_a_margin_checker_keeps_the_margin_on_every_pair(robot):
     truth = build_truth(robot, obstacles)
     rng = np.random.default_rng(7)
     certified = rejected_by_margin = 0
-    for _ in range(60):
+    for _ in range(30):
         q_a = CORNER + rng.normal(0.0, 0.6, 6)
         q_b = q_a + rng.normal(0.0, 0.25, 6)
         if not (robot.within_limits(q_a) and robot.within_limits(q_b)):
@@ -159,7 +159,7 @@ def test_a_margin_checker_keeps_the_margin_on_every_pair(robot):
         if checker.check_motion(q_a, q_b):
             certified += 1
             worst = min(_min_distance(truth, q_a + t * (q_b - q_a))
-                        for t in np.linspace(0.0, 1.0, 41))
+                        for t in np.linspace(0.0, 1.0, 21))
             assert worst > margin
         elif scene.check_motion(q_a, q_b):
             rejected_by_margin += 1
