@@ -54,7 +54,11 @@ COLUMNS = (
     "shortcut_time_s", "path_length_rad", "n_waypoints", "checks", "valid", "invalid_reason",
     "load_time_s", "scene_time_s",
 )
-RETIME_COLUMNS = ("retime_ok", "retime_time_s", "trajectory_duration_s", "retime_error")
+#: ``retime_time_s``: curve, its certified check (with the padding), TOPP-RA and sampling;
+#: ``verify_time_s``: the trajectory's verification inside retime (limits, and the collision
+#: proof on the unpadded scene, :func:`urrrt.timing.verify.verify_trajectory`), s.
+RETIME_COLUMNS = ("retime_ok", "retime_time_s", "verify_time_s", "trajectory_duration_s",
+                  "retime_error")
 
 
 # ------------------------------------------------------------------ running
@@ -74,7 +78,8 @@ class BenchSettings:
         baseline: "ompl" or "none".
         baseline_seeds: baseline seeds per problem (None: same as ``seeds``).
         retime: also retime urrrt's paths with :func:`urrrt.timing.retime.retime`.
-        warmup: run one untimed plan first (JIT compilation, caches).
+        warmup: run one untimed plan first (JIT compilation, caches), and with
+            ``retime`` retime its path (the import of toppra).
         shortcut_iterations: random shortcut attempts after planning (None: the
             :class:`urrrt.planning.shortcut.ShortcutSettings` default).
     """
@@ -196,8 +201,11 @@ def _retime_fields(robot: Robot, scene: Scene, path: np.ndarray) -> dict:
         traj = retime(robot, path, scene)
     except RetimeError as exc:
         return {"retime_ok": False, "retime_time_s": time.perf_counter() - t0,
-                "trajectory_duration_s": float("nan"), "retime_error": str(exc)}
-    return {"retime_ok": True, "retime_time_s": time.perf_counter() - t0,
+                "verify_time_s": float("nan"), "trajectory_duration_s": float("nan"),
+                "retime_error": str(exc)}
+    total = time.perf_counter() - t0
+    return {"retime_ok": True, "retime_time_s": total - traj.verify_time_s,
+            "verify_time_s": traj.verify_time_s,
             "trajectory_duration_s": float(traj.duration_s), "retime_error": ""}
 
 
@@ -281,7 +289,9 @@ def run_bench(
         for problem, robot, load_time_s, scene, scene_time_s in prepared:
             if settings.warmup and warmup_s is None:
                 t0 = time.perf_counter()
-                runner(scene, problem, 0)
+                first = runner(scene, problem, 0)
+                if settings.retime and first.success:  # imports toppra (0.6 s) untimed
+                    _retime_fields(robot, scene, first.path)
                 warmup_s = time.perf_counter() - t0
             for i, (planner, run, n_seeds) in enumerate(jobs):
                 for seed in range(n_seeds):
