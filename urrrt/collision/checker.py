@@ -44,6 +44,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
+from urrrt.collision.bvh import mesh_triangles, pack_bvh
 from urrrt.errors import SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
@@ -110,6 +111,7 @@ class MotionChecker:
             pairs=pack_pairs(scene, slots, self.lever),
             hulls=pack_hulls(scene, hull_model(scene)),
             surface=pack_surface(scene),
+            bvh=pack_bvh(scene, slots),
         )
         self.n_pairs = len(self.model.pairs.kind)
         self._work = kn.make_workspace(self.model, self.max_nodes)
@@ -526,7 +528,7 @@ def _geometry_spheres(geom) -> tuple[np.ndarray, np.ndarray]:
     """Covering spheres of a coal geometry in its own frame: centres (K, 3) m, radii (K,) m."""
     if isinstance(geom, coal.BVHModelBase):
         verts = np.asarray(geom.vertices(), dtype=float)
-        return _covering_spheres(verts, _triangles(geom), SPHERE_SPACING)
+        return _covering_spheres(verts, mesh_triangles(geom), SPHERE_SPACING)
     if isinstance(geom, coal.Sphere):
         return np.zeros((1, 3)), np.array([geom.radius])
     return _box_spheres(_primitive_half(geom), SPHERE_SPACING)
@@ -605,7 +607,7 @@ def _surface_samples(bvh, spacing: float) -> np.ndarray:
     Every point lies on the surface, so one inside a solid obstacle proves contact.
     """
     verts = np.asarray(bvh.vertices(), dtype=float)
-    tris = _triangles(bvh)
+    tris = mesh_triangles(bvh)
     out = [verts]
     a, b, c = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
     longest = np.max(
@@ -626,13 +628,6 @@ def _surface_samples(bvh, spacing: float) -> np.ndarray:
         out.append((A + u * (B - A) + v * (C - A)).reshape(-1, 3))
     pts = np.concatenate(out)
     return np.unique(np.round(pts, 9), axis=0)
-
-
-def _triangles(bvh) -> np.ndarray:
-    """(T, 3) vertex indices of a coal BVH mesh."""
-    return np.array(
-        [[bvh.tri_indices(i)[j] for j in range(3)] for i in range(bvh.num_tris)], dtype=np.int64
-    )
 
 
 def _extreme_points(points: np.ndarray) -> np.ndarray:

@@ -6,11 +6,13 @@ The entry points (:func:`certify_motion`, :func:`check_config`,
 :class:`~urrrt.collision.kernels.layout.Workspace`; the functions below them take the
 two NamedTuples.
 
-The only *collision* verdict taken here is exact: a floor below the lowest hull vertex,
-or a mesh surface point inside an obstacle that is represented exactly (box, sphere,
-capsule), which is what coal reports.  Everything else that cannot be decided is
-handed back (UNDECIDED) for coal to decide; the caller stores coal's exact bound in
-``ws.exact`` / ``ws.exact_value`` and calls again with ``resume=True``.
+The only *collision* verdicts taken here are exact: a floor below the lowest hull
+vertex, a mesh triangle within the padding of an obstacle that is represented exactly
+(box, sphere, capsule, cylinder; :mod:`~urrrt.collision.kernels.bvh`), or a surface
+point of a robot box inside such an obstacle, which is what coal reports.  Everything
+else that cannot be decided is handed back (UNDECIDED) for coal to decide; the caller
+stores coal's exact bound in ``ws.exact`` / ``ws.exact_value`` and calls again with
+``resume=True``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numba
 import numpy as np
 
 from urrrt.collision.kernels.bounds import plane_bound, sphere_bounds, vertex_inside
+from urrrt.collision.kernels.bvh import has_mesh_bound, pair_mesh_bound
 from urrrt.collision.kernels.geometry import geom_poses
 from urrrt.collision.kernels.layout import (
     COLLIDES,
@@ -42,8 +45,15 @@ from urrrt.collision.kernels.layout import (
     STAT_CONFIGS,
     STAT_END_REUSED,
     STAT_HULL_BOUNDS,
+    STAT_MESH_BOUNDS,
+    STAT_MESH_CLEARED,
+    STAT_MESH_COLLIDES,
     STAT_SEGMENTS,
     STAT_UNDECIDED_BOX,
+    TIER_HIT,
+    TIER_HULL,
+    TIER_MESH,
+    TIER_SPHERES,
     TOO_CLOSE,
     UNDECIDED,
     unpack_args,
@@ -98,15 +108,20 @@ def eval_node(i, model, ws):
             refined[i, p] = True
             continue
         refined[i, p] = False
+        ws.tier[i, p] = TIER_SPHERES
         if lb[i, p] > 0.0:
             continue
         d = refine(i, p, model, ws, EVAL_TARGET)
         if d > 0.0:
+            if ws.tier[i, p] == TIER_MESH:
+                stats[STAT_MESH_CLEARED] += 1
             continue
+        if ws.tier[i, p] == TIER_HIT:
+            return COLLIDES  # a triangle within the padding of an exact obstacle
         kind = pairs.kind[p]
         if kind == PAIR_PLANE:
             return COLLIDES  # the lowest vertex is below the (padded) floor: exact
-        if kind == PAIR_BOX and vertex_inside(i, p, model, ws):
+        if kind == PAIR_BOX and ws.tier[i, p] < TIER_MESH and vertex_inside(i, p, model, ws):
             return COLLIDES
         stats[STAT_UNDECIDED_BOX + kind] += 1  # one counter per pair kind
         state[ST_NODE] = i
@@ -117,19 +132,39 @@ def eval_node(i, model, ws):
 
 @numba.njit(**JIT_INLINE)
 def refine(i, p, model, ws, target):
-    """Tighten ws.lb[i, p] towards ``target`` (m) with the hull bound; returns it.
+    """Tighten ws.lb[i, p] towards ``target`` (m); returns it.
 
-    ws.refined[i, p] is set once the bound has converged (it cannot be tightened further).
+    First the hull bound; where it converges short of the target and the pair is a robot
+    mesh against an obstacle, the exact mesh bound.  ws.tier[i, p] records the tier that
+    converged (TIER_HIT: the mesh bound proved a collision); ws.refined[i, p] is set once
+    the bound cannot be tightened further.
     """
-    lb, refined = ws.lb, ws.refined
+    lb, refined, tier, stats = ws.lb, ws.refined, ws.tier, ws.stats
     if refined[i, p] or lb[i, p] >= target:
         return lb[i, p]
-    ws.stats[STAT_HULL_BOUNDS] += 1
-    d = plane_bound(i, p, model, ws, target)
-    if d < target:
-        refined[i, p] = True  # converged short of the target (or the hulls overlap)
+    if tier[i, p] == TIER_SPHERES:
+        stats[STAT_HULL_BOUNDS] += 1
+        d = plane_bound(i, p, model, ws, target)
+        if d > lb[i, p]:
+            lb[i, p] = d
+        if d >= target:
+            return lb[i, p]
+        tier[i, p] = TIER_HULL  # converged short of the target (or the hulls overlap)
+        if not has_mesh_bound(p, model):
+            refined[i, p] = True
+            return lb[i, p]
+    stats[STAT_MESH_BOUNDS] += 1
+    d, collides = pair_mesh_bound(i, p, model, ws, target)
+    if collides:
+        stats[STAT_MESH_COLLIDES] += 1
+        tier[i, p] = TIER_HIT
+        refined[i, p] = True
+        return lb[i, p]
+    tier[i, p] = TIER_MESH
     if d > lb[i, p]:
         lb[i, p] = d
+    if d < target:
+        refined[i, p] = True  # converged short of the target: only coal is tighter
     return lb[i, p]
 
 
@@ -180,6 +215,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
             ws.arg_s[0] = ws.arg_s[1]
             ws.arg_u[0] = ws.arg_u[1]
             ws.refined[0] = ws.refined[1]
+            ws.tier[0] = ws.tier[1]
             ws.axis_dir[0] = ws.axis_dir[1]
             ws.axis_point[0] = ws.axis_point[1]
             n_r[0] = n_r[1]

@@ -13,7 +13,8 @@ its field names, a plain tuple only by its items' types.
 
 Shapes: J joints, G robot geometries, S spheres (outer and covering), O rounded boxes,
 L horizontal planes, P collision pairs, V hull vertices, E hull edges (each direction
-once), N surface points, H voxel groups of surface points, M bisection nodes.  Lengths
+once), N surface points, H voxel groups of surface points, K tree nodes and T triangles
+of the robot meshes, M bisection nodes.  Lengths
 are m, angles rad.
 """
 
@@ -97,7 +98,33 @@ STAT_UNDECIDED_SELF = 5
 STAT_BUDGET_OUT = 6
 #: Start nodes taken from the end node of the previous segment.
 STAT_END_REUSED = 7
-N_STATS = 8
+#: Exact mesh bounds computed (BVH of a robot mesh against an obstacle).
+STAT_MESH_BOUNDS = 8
+#: Collisions the mesh bound proved (a triangle within the padding of the obstacle).
+STAT_MESH_COLLIDES = 9
+#: Pairs the mesh bound cleared at a node where the spheres and the hull could not.
+STAT_MESH_CLEARED = 10
+#: Triangles the mesh bounds visited (each a small GJK).
+STAT_MESH_TRIANGLES = 11
+N_STATS = 12
+
+# ---------------------------------------- values of Workspace.tier (int64)
+#: Only the sphere bound (and possibly an unconverged hull bound) is known.
+TIER_SPHERES = 0
+#: The hull bound converged short of what was asked.
+TIER_HULL = 1
+#: The exact mesh bound converged short of what was asked (only coal is tighter).
+TIER_MESH = 2
+#: The mesh bound proved a collision (a triangle within the padding of the obstacle).
+TIER_HIT = 3
+
+# ------------------------------- obstacle shapes of BvhPack.box_shape (int64)
+#: The rounded box is the obstacle (box, sphere, capsule): exact.
+SHAPE_ROUNDED_BOX = 0
+#: A cylinder along the box's z axis (radius, half length in BvhPack.box_cyl): exact.
+SHAPE_CYLINDER = 1
+#: Only bounded by its box (mesh obstacle): lower bounds only, no collision verdict.
+SHAPE_BOUNDED = 2
 
 
 class RobotPack(NamedTuple):
@@ -222,6 +249,39 @@ class SurfacePack(NamedTuple):
     geom_group_count: np.ndarray
 
 
+class BvhPack(NamedTuple):
+    """Bounding-sphere trees over the triangles of the robot meshes, and the exact shape
+    of each obstacle (for the exact mesh bound of :mod:`urrrt.collision.kernels.bvh`).
+
+    Every node's sphere contains the vertices of all triangles below it, hence (a sphere
+    is convex) the triangles themselves.  A leaf holds ``node_count`` consecutive
+    triangles from ``node_start``; an inner node has ``node_count == 0`` and two children.
+
+    Attributes:
+        node_c: (K, 3) m, sphere centre in its geometry's frame.
+        node_r: (K,) m, sphere radius.
+        node_left: (K,) int64 first child (-1 for a leaf).
+        node_right: (K,) int64 second child (-1 for a leaf).
+        node_start: (K,) int64 first triangle of a leaf (index into ``tri``).
+        node_count: (K,) int64 number of triangles of a leaf (0 for an inner node).
+        tri: (T, 3, 3) m, triangle vertices (triangle, corner, xyz) in the geometry's frame.
+        geom_root: (G,) int64 root node of each robot geometry's tree (-1: not a mesh).
+        box_shape: (O,) int64 SHAPE_* of each rounded box's obstacle.
+        box_cyl: (O, 2) m, radius and half length of a SHAPE_CYLINDER obstacle (0 else).
+    """
+
+    node_c: np.ndarray
+    node_r: np.ndarray
+    node_left: np.ndarray
+    node_right: np.ndarray
+    node_start: np.ndarray
+    node_count: np.ndarray
+    tri: np.ndarray
+    geom_root: np.ndarray
+    box_shape: np.ndarray
+    box_cyl: np.ndarray
+
+
 class Model(NamedTuple):
     """Everything the kernels read about one scene (read-only once packed)."""
 
@@ -230,6 +290,7 @@ class Model(NamedTuple):
     pairs: PairPack
     hulls: HullPack
     surface: SurfacePack
+    bvh: BvhPack
 
 
 class Workspace(NamedTuple):
@@ -244,6 +305,7 @@ class Workspace(NamedTuple):
         arg_s: (M, P) int64 sphere (of ``a``) that gave the sphere bound.
         arg_u: (M, P) int64 sphere of ``b`` for a self pair (-1 otherwise).
         refined: (M, P) bool, ``lb`` cannot be tightened further.
+        tier: (M, P) int64 TIER_*: the tightest bound tier that converged for the pair.
         queue_i: (2M,) int64 first end node of each queued segment.
         queue_j: (2M,) int64 second end node.
         axis_dir: (M, J, 3) world direction of each joint axis.
@@ -266,6 +328,7 @@ class Workspace(NamedTuple):
     arg_s: np.ndarray
     arg_u: np.ndarray
     refined: np.ndarray
+    tier: np.ndarray
     queue_i: np.ndarray
     queue_j: np.ndarray
     axis_dir: np.ndarray
@@ -295,6 +358,7 @@ def make_workspace(model: Model, max_nodes: int) -> Workspace:
         arg_s=np.empty((M, n_pairs), dtype=np.int64),
         arg_u=np.empty((M, n_pairs), dtype=np.int64),
         refined=np.zeros((M, n_pairs), dtype=np.bool_),
+        tier=np.zeros((M, n_pairs), dtype=np.int64),
         queue_i=np.empty(2 * M, dtype=np.int64),
         queue_j=np.empty(2 * M, dtype=np.int64),
         axis_dir=np.empty((M, nj, 3)),
@@ -318,7 +382,7 @@ def pack_args(model: Model, ws: Workspace) -> tuple:
 def unpack_args(args):
     """The (Model, Workspace) that :func:`pack_args` flattened, as NamedTuples again."""
     model, ws = args
-    robot, obstacles, pairs, hulls, surface = model
+    robot, obstacles, pairs, hulls, surface, bvh = model
     return (
         Model(
             RobotPack(*robot),
@@ -326,6 +390,7 @@ def unpack_args(args):
             PairPack(*pairs),
             HullPack(*hulls),
             SurfacePack(*surface),
+            BvhPack(*bvh),
         ),
         Workspace(*ws),
     )

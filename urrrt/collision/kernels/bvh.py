@@ -1,0 +1,221 @@
+"""The exact mesh tier: a robot mesh's triangles against one convex obstacle.
+
+Coal treats a mesh as a triangle soup: its distance to an obstacle is the smallest
+distance of one of its triangles.  :func:`mesh_bound` computes a certified *lower* bound
+of it, and proves a collision when a triangle is within the padding, by walking the
+mesh's bounding-sphere tree (:class:`~urrrt.collision.kernels.layout.BvhPack`):
+
+* a node whose sphere is farther than the best bound found so far (or than what the
+  caller needs) is pruned: its sphere contains its triangles, so none of them is nearer;
+* at a leaf, GJK runs between each triangle and the obstacle's core (a box, a point or
+  segment of a sphere or capsule with its rounding taken off afterwards, or a cylinder).
+  Every GJK iteration's support point gives the separating-plane bound v.w / |v|, a lower
+  bound of the distance whatever the simplex does numerically; the simplex point v
+  itself is a point of the Minkowski difference, so |v| is an upper bound, and |v| below
+  the padding proves a collision.
+
+Lengths are m.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, to_world
+from urrrt.collision.kernels.gjk import box_support_point, closest_on_simplex
+from urrrt.collision.kernels.layout import (
+    JIT,
+    JIT_INLINE,
+    PAIR_BOX,
+    SHAPE_BOUNDED,
+    SHAPE_CYLINDER,
+    STAT_MESH_TRIANGLES,
+)
+
+#: A triangle's GJK stops when its bounds are this close, m; a pair whose distance is
+#: within about this of the padding is left to coal.
+TRIANGLE_TOL = 1e-6
+#: Most GJK iterations per triangle (the bound found by then is kept; it stays valid).
+TRIANGLE_ITERS = 48
+#: Depth of the tree walk's stack (a tree over 2^60 triangles would need 61).
+STACK_DEPTH = 64
+
+
+@numba.njit(**JIT)
+def cylinder_support(d, c, R, radius, half_len, out):
+    """Support point (into out (3,)) in direction d (3,) of the cylinder of centre c (3,),
+    rotation R (3, 3) (axis = its z column), radius and half length (m)."""
+    a0 = R[0, 0] * d[0] + R[1, 0] * d[1] + R[2, 0] * d[2]
+    a1 = R[0, 1] * d[0] + R[1, 1] * d[1] + R[2, 1] * d[2]
+    a2 = R[0, 2] * d[0] + R[1, 2] * d[1] + R[2, 2] * d[2]
+    n = np.sqrt(a0 * a0 + a1 * a1)
+    sx = radius * a0 / n if n > 0.0 else 0.0
+    sy = radius * a1 / n if n > 0.0 else 0.0
+    sz = half_len if a2 >= 0.0 else -half_len
+    for r in range(3):
+        out[r] = c[r] + R[r, 0] * sx + R[r, 1] * sy + R[r, 2] * sz
+
+
+@numba.njit(**JIT)
+def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, idx):
+    """Lower and upper bound (m) of the distance between the triangle tw (3, 3) (world
+    corners) and an obstacle core: the box (c, R, half) or, for SHAPE_CYLINDER, the
+    cylinder of radius, half length ``cyl`` (2,) along that box's z axis.
+
+    ``v`` (3,) is the initial direction (from the obstacle towards the triangle) and is
+    overwritten.  Stops once the lower bound reaches ``hi`` (the caller needs no more),
+    the upper bound is below ``lo`` (a collision for the caller), or the two are within
+    ``tol``.  W (4, 3), lam (4,), scratch (8, 3), idx (4,) are caller-owned scratch.
+    """
+    D = scratch[0:3]
+    G = scratch[3:6]
+    rhs = scratch[6]
+    mu = scratch[7]
+    pt = np.empty(3)
+    w = np.empty(3)
+    pb = np.empty(3)
+    lb = -1e300
+    ub = 1e300
+    n = 0
+    for _ in range(TRIANGLE_ITERS):
+        nv = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if nv < 1e-15:
+            if n > 0:
+                ub = 0.0  # the simplex point is the origin: they touch
+            break
+        # support of (triangle - core) in direction -v: lowest corner, core's highest point
+        best = 1e300
+        kb = 0
+        for k in range(3):
+            x = v[0] * tw[k, 0] + v[1] * tw[k, 1] + v[2] * tw[k, 2]
+            if x < best:
+                best = x
+                kb = k
+        if shape == SHAPE_CYLINDER:
+            cylinder_support(v, c, R, cyl[0], cyl[1], pb)
+        else:
+            box_support_point(v, c, R, half, pb)
+        for r in range(3):
+            w[r] = tw[kb, r] - pb[r]
+        bound = (v[0] * w[0] + v[1] * w[1] + v[2] * w[2]) / nv
+        if bound > lb:
+            lb = bound
+        if lb >= hi or ub - lb <= tol:
+            break
+        W[n] = w
+        n += 1
+        closest_on_simplex(W, n, lam, v, idx, D, G, rhs, mu, pt)
+        m = 0
+        for i in range(n):
+            if lam[i] > 0.0:
+                W[m] = W[i]
+                m += 1
+        n = m
+        nv = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if n == 4:
+            nv = 0.0  # the origin is inside the simplex: they overlap
+        if nv < ub:
+            ub = nv
+        if ub < lo or ub - lb <= tol or n == 4:
+            break
+    return lb, ub
+
+
+@numba.njit(**JIT)
+def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
+    """Lower bound (m) of the distance from robot mesh g (at world pose R (3, 3), t (3,))
+    to the core of rounded box b's obstacle (its rounding not included), and whether a
+    triangle was proven nearer than ``hit`` (m; then the bound returned is meaningless).
+
+    Returns min(need, the bound): nodes and triangles that cannot come below ``need``
+    (m) or below the best bound found so far are not looked at further.  A SHAPE_BOUNDED
+    obstacle is bounded by its box, and ``hit`` should then be negative (no verdict).
+    """
+    c, Rb, half = obstacles.box_c[b], obstacles.box_R[b], obstacles.box_half[b]
+    shape = bvh.box_shape[b]
+    cyl = bvh.box_cyl[b]
+    nc, nr = bvh.node_c, bvh.node_r
+    left, right = bvh.node_left, bvh.node_right
+    start, count, tri = bvh.node_start, bvh.node_count, bvh.tri
+    stack = np.empty(STACK_DEPTH, dtype=np.int64)
+    stack_lb = np.empty(STACK_DEPTH)
+    W = np.empty((4, 3))
+    lam = np.empty(4)
+    scratch = np.empty((8, 3))
+    idx = np.empty(4, dtype=np.int64)
+    tw = np.empty((3, 3))
+    cw = np.empty(3)
+    v = np.empty(3)
+    best = need
+    root = bvh.geom_root[g]
+    to_world(R, t, nc[root], cw)
+    stack[0] = root
+    stack_lb[0] = box_sdist(cw, c, Rb, half) - nr[root]
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if stack_lb[sp] >= best:
+            continue
+        if count[node] > 0:
+            for k in range(start[node], start[node] + count[node]):
+                for j in range(3):
+                    to_world(R, t, tri[k, j], cw)
+                    tw[j, 0] = cw[0]
+                    tw[j, 1] = cw[1]
+                    tw[j, 2] = cw[2]
+                for r in range(3):
+                    cw[r] = (tw[0, r] + tw[1, r] + tw[2, r]) / 3.0
+                box_closest_dir(cw, c, Rb, half, v)
+                stats[STAT_MESH_TRIANGLES] += 1
+                lo_k, ub_k = triangle_gjk(
+                    tw, shape, c, Rb, half, cyl, v, hit, best, TRIANGLE_TOL, W, lam, scratch, idx
+                )
+                if ub_k < hit:
+                    return lo_k, True
+                if lo_k < best:
+                    best = lo_k
+            continue
+        # inner node: push the farther child first, so that the nearer one is walked first
+        a = left[node]
+        z = right[node]
+        to_world(R, t, nc[a], cw)
+        da = box_sdist(cw, c, Rb, half) - nr[a]
+        to_world(R, t, nc[z], cw)
+        dz = box_sdist(cw, c, Rb, half) - nr[z]
+        if da < dz:
+            a, z = z, a
+            da, dz = dz, da
+        if da < best:
+            stack[sp] = a
+            stack_lb[sp] = da
+            sp += 1
+        if dz < best:
+            stack[sp] = z
+            stack_lb[sp] = dz
+            sp += 1
+    return best, False
+
+
+@numba.njit(**JIT_INLINE)
+def has_mesh_bound(p, model):
+    """True if pair p is a robot mesh against a rounded box (the exact mesh tier applies)."""
+    return model.pairs.kind[p] == PAIR_BOX and model.bvh.geom_root[model.pairs.a[p]] >= 0
+
+
+@numba.njit(**JIT_INLINE)
+def pair_mesh_bound(i, p, model, ws, target):
+    """Exact mesh lower bound (m) of (distance - padding) of pair p at node i, up to
+    ``target`` (m), and whether it proved a collision (distance below the padding)."""
+    pairs, obstacles = model.pairs, model.obstacles
+    a = pairs.a[p]
+    b = pairs.b[p]
+    rb = obstacles.box_round[b]
+    pad = pairs.padding[p]
+    hit = -1.0 if model.bvh.box_shape[b] == SHAPE_BOUNDED else rb + pad
+    d, collides = mesh_bound(
+        ws.geom_R[i, a], ws.geom_t[i, a], model.bvh, a, obstacles, b, target + rb + pad, hit,
+        ws.stats,
+    )
+    return d - rb - pad, collides
