@@ -30,6 +30,8 @@ URDF = MBM / "ur5_robotiq" / "ur5.urdf"
 pytestmark = pytest.mark.skipif(not URDF.is_file(), reason="MotionBenchMaker robot not found")
 #: A configuration with the gripper in front of the robot, pointing down (rad).
 Q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+#: How far the mesh bounds of the tests look, m.
+NEED = 0.05
 #: Distance of each obstacle from the robot at Q0, m.
 CLEARANCE = 0.015
 
@@ -130,7 +132,8 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
 ):
     """Random poses of the gripper among boards, balls, capsules and posts: the kernel's
     lower bound is never above coal's distance on the same meshes (and within 10 um of
-    it), and its collision verdicts are coal's."""
+    it, or of NEED, where its walk was not cut short by its triangle budget), and its
+    collision verdicts are coal's."""
     scene = gripper_scene
     model = scene.checker.model
     gm = scene.geom_model
@@ -142,7 +145,7 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
     stats = np.zeros(kn.N_STATS, dtype=np.int64)
     rng = np.random.default_rng(7)
     wrist = [0, 0, 0, 1, 1, 1]
-    n_close = n_hit = n_collide = n_undecided = 0
+    n_close = n_hit = n_collide = n_undecided = n_complete = 0
     for _ in range(40):
         q = Q0 + rng.normal(0.0, 0.04, 6) + rng.normal(0.0, 0.4, 6) * wrist
         pin.updateGeometryPlacements(robot.model, data, gm, gd, q)
@@ -151,10 +154,12 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
                 continue  # the gripper's meshes are the ones near the obstacles
             M = gd.oMg[a]
             rb = model.obstacles.box_round[b]
+            budget_outs = stats[kn.STAT_MESH_BUDGET_OUT]
             lb, hit = mesh_bound(
                 M.rotation.copy(), M.translation.copy(), model.bvh, a, model.obstacles, b,
-                1.0, rb + pad, stats,
+                NEED + rb, rb + pad, stats,
             )
+            complete = stats[kn.STAT_MESH_BUDGET_OUT] == budget_outs
             collides = pin.computeCollision(gm, gd, k)
             n_collide += collides
             if hit:
@@ -168,9 +173,11 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
                 continue
             d = pin.computeDistance(gm, gd, k).min_distance
             assert lb <= d + 1e-9, (k, lb, d, q.tolist())
-            assert lb >= d - 1e-5, (k, lb, d, q.tolist())
-            n_close += d < 0.02
-    assert n_close >= 30 and n_hit >= 30, (n_close, n_hit)
+            if complete:  # the walk ran to its end: tight up to the triangles' tolerance
+                assert lb >= min(d, NEED) - 1e-5, (k, lb, d, q.tolist())
+            n_close += d < NEED
+            n_complete += complete
+    assert n_close >= 30 and n_hit >= 30 and n_complete >= 100, (n_close, n_hit, n_complete)
     assert n_undecided <= 0.05 * n_collide, (n_undecided, n_collide)
 
 

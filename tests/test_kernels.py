@@ -17,7 +17,7 @@ import pytest
 from independent import build_truth
 
 from urrrt.collision import kernels as kn
-from urrrt.collision.checker import hull_model
+from urrrt.collision.checker import MotionChecker, hull_model
 from urrrt.collision.kernels import layout
 from urrrt.collision.kernels.bounds import plane_bound
 from urrrt.collision.kernels.cache import DIGEST_NAME, drop_stale
@@ -166,8 +166,12 @@ def test_segment_grazing_the_floor_is_rejected_at_min_step():
 def test_pairs_handed_to_coal_resume_the_kernel_soundly(scene):
     """Segments the bounds cannot decide alone (the hull touches an obstacle but no
     surface point is inside it) are finished by coal's exact verdict on that pair and
-    a resumed kernel; every one then called free is free under the dense exact check."""
-    c = scene.checker
+    a resumed kernel; every one then called free is free under the dense exact check.
+
+    The checker here has its exact mesh tier switched off (no mesh has a tree), so that
+    the pairs it would decide go to coal."""
+    c = MotionChecker(scene)
+    c.model.bvh.geom_root[:] = -1
     ws = kn.make_workspace(c.model, c.max_nodes)
     args = kn.pack_args(c.model, ws)
     free_scene = scene.with_padding(0.0)
@@ -182,6 +186,7 @@ def test_pairs_handed_to_coal_resume_the_kernel_soundly(scene):
             continue
         undecided += 1
         verdict = c.check_motion(qa, qb)
+        assert verdict == scene.check_motion(qa, qb)  # the same with the mesh tier
         if verdict:
             decided_free += 1
             assert free_scene.dense_check([qa, qb], step=0.002).ok

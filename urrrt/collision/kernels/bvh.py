@@ -30,6 +30,7 @@ from urrrt.collision.kernels.layout import (
     PAIR_BOX,
     SHAPE_BOUNDED,
     SHAPE_CYLINDER,
+    STAT_MESH_BUDGET_OUT,
     STAT_MESH_TRIANGLES,
 )
 
@@ -38,6 +39,10 @@ from urrrt.collision.kernels.layout import (
 TRIANGLE_TOL = 1e-6
 #: Most GJK iterations per triangle (the bound found by then is kept; it stays valid).
 TRIANGLE_ITERS = 48
+#: Most triangle tests of one mesh bound (about 0.3 us each, so about one coal query);
+#: when they run out, the smallest bound of the nodes not yet walked is returned (still
+#: a lower bound).
+TRIANGLE_BUDGET = 1500
 #: Depth of the tree walk's stack (a tree over 2^60 triangles would need 61).
 STACK_DEPTH = 64
 
@@ -58,15 +63,25 @@ def cylinder_support(d, c, R, radius, half_len, out):
 
 
 @numba.njit(**JIT)
+def core_support(shape, d, c, R, half, cyl, out):
+    """Support point (into out (3,)) in direction d (3,) of an obstacle core: the box
+    (c, R, half) or, for SHAPE_CYLINDER, the cylinder of radius, half length ``cyl`` (2,)
+    along that box's z axis."""
+    if shape == SHAPE_CYLINDER:
+        cylinder_support(d, c, R, cyl[0], cyl[1], out)
+    else:
+        box_support_point(d, c, R, half, out)
+
+
+@numba.njit(**JIT)
 def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, idx):
     """Lower and upper bound (m) of the distance between the triangle tw (3, 3) (world
-    corners) and an obstacle core: the box (c, R, half) or, for SHAPE_CYLINDER, the
-    cylinder of radius, half length ``cyl`` (2,) along that box's z axis.
+    corners) and a core (see :func:`core_support`).
 
-    ``v`` (3,) is the initial direction (from the obstacle towards the triangle) and is
+    ``v`` (3,) is the initial direction (from the core towards the triangle) and is
     overwritten.  Stops once the lower bound reaches ``hi`` (the caller needs no more),
-    the upper bound is below ``lo`` (a collision for the caller), or the two are within
-    ``tol``.  W (4, 3), lam (4,), scratch (8, 3), idx (4,) are caller-owned scratch.
+    the upper bound is at most ``lo`` (a collision for the caller), or the two are
+    within ``tol``.  W (4, 3), lam (4,), scratch (8, 3), idx (4,) are caller-owned scratch.
     """
     D = scratch[0:3]
     G = scratch[3:6]
@@ -92,10 +107,7 @@ def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, id
             if x < best:
                 best = x
                 kb = k
-        if shape == SHAPE_CYLINDER:
-            cylinder_support(v, c, R, cyl[0], cyl[1], pb)
-        else:
-            box_support_point(v, c, R, half, pb)
+        core_support(shape, v, c, R, half, cyl, pb)
         for r in range(3):
             w[r] = tw[kb, r] - pb[r]
         bound = (v[0] * w[0] + v[1] * w[1] + v[2] * w[2]) / nv
@@ -117,16 +129,38 @@ def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, id
             nv = 0.0  # the origin is inside the simplex: they overlap
         if nv < ub:
             ub = nv
-        if ub < lo or ub - lb <= tol or n == 4:
+        if ub <= lo or ub - lb <= tol or n == 4:
             break
     return lb, ub
+
+
+@numba.njit(**JIT)
+def _budget_out(best, stack_lb, sp, stats, tests):
+    """The bound of a walk whose triangle budget ran out: the best bound of the triangles
+    tested, or the smallest bound of the nodes still on the stack (m)."""
+    stats[STAT_MESH_BUDGET_OUT] += 1
+    stats[STAT_MESH_TRIANGLES] += tests
+    for s in range(sp):
+        if stack_lb[s] < best:
+            best = stack_lb[s]
+    return best
+
+
+@numba.njit(**JIT)
+def world_triangle(R, t, tri, k, out):
+    """out (3, 3): the corners of triangle k of ``tri`` (T, 3, 3) placed at pose (R, t)."""
+    for j in range(3):
+        for r in range(3):
+            out[j, r] = (
+                t[r] + R[r, 0] * tri[k, j, 0] + R[r, 1] * tri[k, j, 1] + R[r, 2] * tri[k, j, 2]
+            )
 
 
 @numba.njit(**JIT)
 def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
     """Lower bound (m) of the distance from robot mesh g (at world pose R (3, 3), t (3,))
     to the core of rounded box b's obstacle (its rounding not included), and whether a
-    triangle was proven nearer than ``hit`` (m; then the bound returned is meaningless).
+    triangle was proven within ``hit`` (m; then the bound returned is meaningless).
 
     Returns min(need, the bound): nodes and triangles that cannot come below ``need``
     (m) or below the best bound found so far are not looked at further.  A SHAPE_BOUNDED
@@ -153,26 +187,26 @@ def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
     stack[0] = root
     stack_lb[0] = box_sdist(cw, c, Rb, half) - nr[root]
     sp = 1
+    tests = 0
     while sp > 0:
+        if tests >= TRIANGLE_BUDGET:
+            return _budget_out(best, stack_lb, sp, stats, tests), False
         sp -= 1
         node = stack[sp]
         if stack_lb[sp] >= best:
             continue
         if count[node] > 0:
             for k in range(start[node], start[node] + count[node]):
-                for j in range(3):
-                    to_world(R, t, tri[k, j], cw)
-                    tw[j, 0] = cw[0]
-                    tw[j, 1] = cw[1]
-                    tw[j, 2] = cw[2]
+                world_triangle(R, t, tri, k, tw)
                 for r in range(3):
                     cw[r] = (tw[0, r] + tw[1, r] + tw[2, r]) / 3.0
                 box_closest_dir(cw, c, Rb, half, v)
-                stats[STAT_MESH_TRIANGLES] += 1
+                tests += 1
                 lo_k, ub_k = triangle_gjk(
                     tw, shape, c, Rb, half, cyl, v, hit, best, TRIANGLE_TOL, W, lam, scratch, idx
                 )
-                if ub_k < hit:
+                if ub_k <= hit:
+                    stats[STAT_MESH_TRIANGLES] += tests
                     return lo_k, True
                 if lo_k < best:
                     best = lo_k
@@ -195,12 +229,19 @@ def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
             stack[sp] = z
             stack_lb[sp] = dz
             sp += 1
+    stats[STAT_MESH_TRIANGLES] += tests
     return best, False
 
 
 @numba.njit(**JIT_INLINE)
 def has_mesh_bound(p, model):
-    """True if pair p is a robot mesh against a rounded box (the exact mesh tier applies)."""
+    """True if pair p is a robot mesh against a rounded box (the exact mesh tier applies).
+
+    Self pairs (mesh against mesh) are left to coal: the arm's links face each other
+    along large areas a few mm apart, where a walk of two sphere trees must test
+    thousands of triangle pairs (on one bookshelf plan, a budget of 1,500 triangle pairs
+    ran out in 6,551 of 7,082 such walks, and coal was still needed).
+    """
     return model.pairs.kind[p] == PAIR_BOX and model.bvh.geom_root[model.pairs.a[p]] >= 0
 
 

@@ -45,6 +45,7 @@ from urrrt.collision.kernels.layout import (
     STAT_CONFIGS,
     STAT_END_REUSED,
     STAT_HULL_BOUNDS,
+    STAT_INHERITED,
     STAT_MESH_BOUNDS,
     STAT_MESH_CLEARED,
     STAT_MESH_COLLIDES,
@@ -78,8 +79,10 @@ def eval_node(i, model, ws):
     geometry g from the axis of joint k at this configuration (0 where k does not move g).
 
     Exact (coal) bounds that the caller supplied for pairs of this node (ws.exact,
-    ws.exact_value) are used as they are; on UNDECIDED, state[ST_NODE], state[ST_PAIR]
-    name the node and the first pair coal must decide.
+    ws.exact_value) are used as they are, and so is the bound ws.inherit[i] handed down
+    from the ends of the segment this node halves where it is larger than the spheres';
+    on UNDECIDED, state[ST_NODE], state[ST_PAIR] name the node and the first pair coal
+    must decide.
     """
     robot, pairs = model.robot, model.pairs
     stats, state = ws.stats, ws.state
@@ -109,6 +112,10 @@ def eval_node(i, model, ws):
             continue
         refined[i, p] = False
         ws.tier[i, p] = TIER_SPHERES
+        if ws.inherit[i, p] > lb[i, p]:  # the bound the segment's ends hand down
+            if lb[i, p] <= 0.0 < ws.inherit[i, p]:
+                stats[STAT_INHERITED] += 1
+            lb[i, p] = ws.inherit[i, p]
         if lb[i, p] > 0.0:
             continue
         d = refine(i, p, model, ws, EVAL_TARGET)
@@ -134,10 +141,10 @@ def eval_node(i, model, ws):
 def refine(i, p, model, ws, target):
     """Tighten ws.lb[i, p] towards ``target`` (m); returns it.
 
-    First the hull bound; where it converges short of the target and the pair is a robot
-    mesh against an obstacle, the exact mesh bound.  ws.tier[i, p] records the tier that
-    converged (TIER_HIT: the mesh bound proved a collision); ws.refined[i, p] is set once
-    the bound cannot be tightened further.
+    First the hull bound; where it converges at or below 0 (the pair is not clear of
+    the padding) and the pair is a robot mesh against an obstacle, the exact mesh bound.
+    ws.tier[i, p] records the tier that converged (TIER_HIT: the mesh bound proved a
+    collision); ws.refined[i, p] is set once the bound cannot be tightened further.
     """
     lb, refined, tier, stats = ws.lb, ws.refined, ws.tier, ws.stats
     if refined[i, p] or lb[i, p] >= target:
@@ -150,9 +157,10 @@ def refine(i, p, model, ws, target):
         if d >= target:
             return lb[i, p]
         tier[i, p] = TIER_HULL  # converged short of the target (or the hulls overlap)
-        if not has_mesh_bound(p, model):
-            refined[i, p] = True
-            return lb[i, p]
+    if lb[i, p] > 0.0 or not has_mesh_bound(p, model):
+        # the mesh walk costs up to a coal query: only where the pair is not yet clear
+        refined[i, p] = True
+        return lb[i, p]
     stats[STAT_MESH_BOUNDS] += 1
     d, collides = pair_mesh_bound(i, p, model, ws, target)
     if collides:
@@ -166,6 +174,28 @@ def refine(i, p, model, ws, target):
     if d < target:
         refined[i, p] = True  # converged short of the target: only coal is tighter
     return lb[i, p]
+
+
+@numba.njit(**JIT_INLINE)
+def pair_reach(p, i, j, dq, W, p_hi, n_r):
+    """Bound (m) on how far any point of pair p moves (relative to the pair's other side)
+    along the segment between nodes i and j, whose joint steps are dq (J,) rad.
+
+    |motion| <= sum_k dq_k * lever_k, lever_k = min(global bound W[p, k], axis distance at
+    either end + half the drift that the later joints can add along the segment).  The
+    levers hold at every point of the segment, so half the segment moves half as far.
+    """
+    g = p_hi[p]
+    reach = 0.0
+    drift = 0.0
+    for k in range(dq.shape[0] - 1, -1, -1):
+        w = W[p, k]
+        if w == 0.0:
+            continue
+        rk = min(n_r[i, g, k], n_r[j, g, k]) + 0.5 * drift
+        reach += dq[k] * min(w, rk)
+        drift += w * dq[k]
+    return reach
 
 
 @numba.njit(**JIT)
@@ -216,6 +246,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
             ws.arg_u[0] = ws.arg_u[1]
             ws.refined[0] = ws.refined[1]
             ws.tier[0] = ws.tier[1]
+            ws.inherit[0] = ws.inherit[1]
             ws.axis_dir[0] = ws.axis_dir[1]
             ws.axis_point[0] = ws.axis_point[1]
             n_r[0] = n_r[1]
@@ -226,9 +257,11 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         else:
             nq[0] = qa
             n_exact[0] = False
+            ws.inherit[0] = -1e300
             st[ST_PHASE] = PHASE_START
         nq[1] = qb
         n_exact[1] = False
+        ws.inherit[1] = -1e300
     if st[ST_PHASE] == PHASE_START:
         r = eval_node(0, model, ws)
         if r != FREE:
@@ -276,18 +309,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
                 dmax = dq[k]
         open_pair = False
         for p in range(P):
-            # |motion| <= sum_k dq_k * lever_k, lever_k = min(global bound, axis distance at
-            # either end + half the drift that the later joints can add along the segment)
-            g = p_hi[p]
-            reach = 0.0
-            drift = 0.0
-            for k in range(nj - 1, -1, -1):
-                w = W[p, k]
-                if w == 0.0:
-                    continue
-                rk = min(n_r[i, g, k], n_r[j, g, k]) + 0.5 * drift
-                reach += dq[k] * min(w, rk)
-                drift += w * dq[k]
+            reach = pair_reach(p, i, j, dq, W, p_hi, n_r)
             gap = reach - lb[i, p] - lb[j, p]
             if gap < 0.0:
                 continue
@@ -310,6 +332,10 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         for k in range(nj):
             nq[n, k] = 0.5 * (nq[i, k] + nq[j, k])
         n_exact[n] = False
+        # no point of pair p moves by more than half its reach from either end to the
+        # midpoint, so its distance there is at least the larger end bound minus that
+        for p in range(P):
+            ws.inherit[n, p] = max(lb[i, p], lb[j, p]) - 0.5 * pair_reach(p, i, j, dq, W, p_hi, n_r)
         r = eval_node(n, model, ws)
         if r == UNDECIDED:
             st[ST_HEAD] = head
@@ -344,6 +370,7 @@ def check_config(q, args, resume):
                 return COLLIDES  # outside the joint limits
         ws.q[0] = q
         ws.exact[0] = False
+        ws.inherit[0] = -1e300
     return eval_node(0, model, ws)
 
 

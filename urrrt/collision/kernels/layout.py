@@ -106,7 +106,12 @@ STAT_MESH_COLLIDES = 9
 STAT_MESH_CLEARED = 10
 #: Triangles the mesh bounds visited (each a small GJK).
 STAT_MESH_TRIANGLES = 11
-N_STATS = 12
+#: Mesh bounds whose triangle budget ran out (they return the bound reached so far).
+STAT_MESH_BUDGET_OUT = 12
+#: Pairs cleared at a bisection midpoint by the bound handed down from the segment's
+#: ends (the larger end bound minus the motion to the midpoint).
+STAT_INHERITED = 13
+N_STATS = 14
 
 # ---------------------------------------- values of Workspace.tier (int64)
 #: Only the sphere bound (and possibly an unconverged hull bound) is known.
@@ -306,6 +311,8 @@ class Workspace(NamedTuple):
         arg_u: (M, P) int64 sphere of ``b`` for a self pair (-1 otherwise).
         refined: (M, P) bool, ``lb`` cannot be tightened further.
         tier: (M, P) int64 TIER_*: the tightest bound tier that converged for the pair.
+        inherit: (M, P) m, a lower bound of (distance - padding) at a bisection midpoint
+            from the ends of the segment it halves (-1e300 at the segment's ends).
         queue_i: (2M,) int64 first end node of each queued segment.
         queue_j: (2M,) int64 second end node.
         axis_dir: (M, J, 3) world direction of each joint axis.
@@ -329,6 +336,7 @@ class Workspace(NamedTuple):
     arg_u: np.ndarray
     refined: np.ndarray
     tier: np.ndarray
+    inherit: np.ndarray
     queue_i: np.ndarray
     queue_j: np.ndarray
     axis_dir: np.ndarray
@@ -359,6 +367,7 @@ def make_workspace(model: Model, max_nodes: int) -> Workspace:
         arg_u=np.empty((M, n_pairs), dtype=np.int64),
         refined=np.zeros((M, n_pairs), dtype=np.bool_),
         tier=np.zeros((M, n_pairs), dtype=np.int64),
+        inherit=np.full((M, n_pairs), -1e300),
         queue_i=np.empty(2 * M, dtype=np.int64),
         queue_j=np.empty(2 * M, dtype=np.int64),
         axis_dir=np.empty((M, nj, 3)),
