@@ -12,9 +12,12 @@ declared free only when it is *proven* free, not when a few samples are:
    spheres of a link, is therefore a *lower bound* ``lb`` of the exact distance
    between the link and the obstacle (and likewise for self-collision pairs).
    Padding is subtracted from it for robot-obstacle pairs.
-2. **Exact fallback.**  Where ``lb <= 0`` the bound cannot decide; coal then
-   computes the exact collision (with the padding as security margin) and, if
-   free, the exact distance, which replaces ``lb``.
+2. **Exact fallback.**  Where ``lb <= 0`` the bound cannot decide, the kernels
+   tighten it with the convex hulls, then decide a robot mesh against a box,
+   sphere, capsule or cylinder on its triangles (:mod:`urrrt.collision.bvh`); what
+   is still undecided (self pairs, mesh obstacles, within ~1 um of the padding) goes
+   to coal, which computes the exact collision (with the padding as security margin)
+   and, if free, the exact distance, which replaces ``lb``.
 3. **Motion bound (Schwarzer, Saha, Latombe 2005).**  When the joints move by
    ``dq``, no point of link g moves by more than ``sum_j R[g, j] |dq_j|``, where
    ``R[g, j]`` bounds the distance of any point of g from the axis of joint j
