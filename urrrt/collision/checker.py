@@ -12,9 +12,12 @@ declared free only when it is *proven* free, not when a few samples are:
    spheres of a link, is therefore a *lower bound* ``lb`` of the exact distance
    between the link and the obstacle (and likewise for self-collision pairs).
    Padding is subtracted from it for robot-obstacle pairs.
-2. **Exact fallback.**  Where ``lb <= 0`` the bound cannot decide; coal then
-   computes the exact collision (with the padding as security margin) and, if
-   free, the exact distance, which replaces ``lb``.
+2. **Exact fallback.**  Where ``lb <= 0`` the bound cannot decide, the kernels
+   tighten it with the convex hulls, then decide a robot mesh against a box,
+   sphere, capsule or cylinder on its triangles (:mod:`urrrt.collision.bvh`); what
+   is still undecided (self pairs, mesh obstacles, within ~1 um of the padding) goes
+   to coal, which computes the exact collision (with the padding as security margin)
+   and, if free, the exact distance, which replaces ``lb``.
 3. **Motion bound (Schwarzer, Saha, Latombe 2005).**  When the joints move by
    ``dq``, no point of link g moves by more than ``sum_j R[g, j] |dq_j|``, where
    ``R[g, j]`` bounds the distance of any point of g from the axis of joint j
@@ -44,6 +47,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
+from urrrt.collision.bvh import mesh_triangles, pack_bvh
 from urrrt.errors import SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
@@ -110,6 +114,7 @@ class MotionChecker:
             pairs=pack_pairs(scene, slots, self.lever),
             hulls=pack_hulls(scene, hull_model(scene)),
             surface=pack_surface(scene),
+            bvh=pack_bvh(scene, slots),
         )
         self.n_pairs = len(self.model.pairs.kind)
         self._work = kn.make_workspace(self.model, self.max_nodes)
@@ -526,7 +531,7 @@ def _geometry_spheres(geom) -> tuple[np.ndarray, np.ndarray]:
     """Covering spheres of a coal geometry in its own frame: centres (K, 3) m, radii (K,) m."""
     if isinstance(geom, coal.BVHModelBase):
         verts = np.asarray(geom.vertices(), dtype=float)
-        return _covering_spheres(verts, _triangles(geom), SPHERE_SPACING)
+        return _covering_spheres(verts, mesh_triangles(geom), SPHERE_SPACING)
     if isinstance(geom, coal.Sphere):
         return np.zeros((1, 3)), np.array([geom.radius])
     return _box_spheres(_primitive_half(geom), SPHERE_SPACING)
@@ -605,7 +610,7 @@ def _surface_samples(bvh, spacing: float) -> np.ndarray:
     Every point lies on the surface, so one inside a solid obstacle proves contact.
     """
     verts = np.asarray(bvh.vertices(), dtype=float)
-    tris = _triangles(bvh)
+    tris = mesh_triangles(bvh)
     out = [verts]
     a, b, c = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
     longest = np.max(
@@ -626,13 +631,6 @@ def _surface_samples(bvh, spacing: float) -> np.ndarray:
         out.append((A + u * (B - A) + v * (C - A)).reshape(-1, 3))
     pts = np.concatenate(out)
     return np.unique(np.round(pts, 9), axis=0)
-
-
-def _triangles(bvh) -> np.ndarray:
-    """(T, 3) vertex indices of a coal BVH mesh."""
-    return np.array(
-        [[bvh.tri_indices(i)[j] for j in range(3)] for i in range(bvh.num_tris)], dtype=np.int64
-    )
 
 
 def _extreme_points(points: np.ndarray) -> np.ndarray:
