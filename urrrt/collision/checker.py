@@ -157,8 +157,17 @@ class MotionChecker:
         return self._certify(q_a, q_b)
 
     def _certify(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
+        st = kn.certify_motion(q_a, q_b, self._args, self.min_step, self.refine_gap, False)
+        return self.finish_motion(q_a, q_b, st)
+
+    def finish_motion(self, q_a: np.ndarray, q_b: np.ndarray, st: int) -> bool:
+        """The verdict on q_a -> q_b ((6,) rad) given the kernel's last answer ``st`` on it.
+
+        For compiled callers of ``kn.certify_motion`` (the compiled planner): on
+        UNDECIDED, coal decides the named pair and the kernel resumes, as in
+        :meth:`check_motion`.
+        """
         args, ws = self._args, self._work
-        st = kn.certify_motion(q_a, q_b, args, self.min_step, self.refine_gap, False)
         while st == kn.UNDECIDED:
             if ws.state[kn.ST_PAIR] < 0:
                 # the bisection node budget ran out: certify the two halves on their own
@@ -197,6 +206,12 @@ class MotionChecker:
         ws.exact[node, k] = True
         ws.exact_value[node, k] = d
         return True
+
+    @property
+    def kernel_args(self) -> tuple:
+        """``kn.pack_args(model, workspace)`` of this checker: what the kernels' entry points
+        take (compiled callers must finish an UNDECIDED edge with :meth:`finish_motion`)."""
+        return self._args
 
     @property
     def fast_configs(self) -> int:

@@ -17,6 +17,7 @@ from enum import Enum
 import numpy as np
 
 from urrrt.errors import UrrrtError
+from urrrt.planning.compiled import compiled_rrt_connect
 from urrrt.planning.rrt import rrt
 from urrrt.planning.rrt_connect import rrt_connect
 from urrrt.planning.tree import MAX_NODES
@@ -67,6 +68,9 @@ class PlannerSettings:
                                 "of the smaller tree.", lo=0.0, hi=1.0)
     local_sigma: float = setting(1.0, "Standard deviation per joint of those samples.",
                                  unit="rad", lo=0.0, lo_open=True, hi=2 * math.pi)
+    compiled: bool = setting(True, "RRT-Connect only: run the search loop in compiled code "
+                             "(same certified edge checks); false runs the Python reference "
+                             "implementation.")
     seed: int = setting(0, "Seed of the random generator when plan() is given none (runs "
                         "replay exactly).", lo=0, hi=2**63 - 1)
 
@@ -195,6 +199,19 @@ def plan(
     )
     if settings.algorithm == "rrt":
         raw = rrt(start, vgoals, goal_bias=settings.goal_bias, **common)
+    elif settings.compiled:
+        raw = compiled_rrt_connect(
+            checker,
+            start,
+            vgoals,
+            step_size=settings.step_size,
+            max_iter=int(settings.max_iter),
+            time_limit_s=settings.time_limit_s,
+            rng=rng,
+            progress=progress,
+            local_bias=settings.local_bias,
+            local_sigma=settings.local_sigma,
+        )
     else:
         raw = rrt_connect(
             start,
