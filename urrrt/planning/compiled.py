@@ -54,7 +54,8 @@ def compiled_rrt_connect(
         goals: (k, 6) goal configurations, rad (already known valid).
         step_size, max_iter, time_limit_s, progress, local_bias, local_sigma,
             max_nodes: as :func:`urrrt.planning.rrt_connect.rrt_connect`; the clock is
-            read every :data:`CHECKS_PER_CALL` edge checks and ``progress`` called then.
+            read (and ``progress`` called) after at most :data:`CHECKS_PER_CALL` edge
+            checks, and after every edge coal had to finish.
         rng: seeds the kernel's random stream (one draw), so a run replays from it.
         use_coal: False counts an edge the bounds cannot decide as blocked (exact,
             less complete) instead of asking coal.
@@ -100,14 +101,6 @@ def compiled_rrt_connect(
     while True:
         r = ks.rrt_connect_search(args, tuple(work), params, verdict, CHECKS_PER_CALL)
         verdict = -1
-        if r == ks.SEARCH_PENDING:
-            q_a, q_b = work.edge[0].copy(), work.edge[1].copy()
-            verdict = int(checker.finish_motion(q_a, q_b, ks.UNDECIDED))
-            continue
-        if r == ks.SEARCH_GROW:
-            work = _grown(work, min(2 * work.nodes.shape[1], int(max_nodes)))
-            st = work.state
-            continue
         sizes = (int(work.size[0]), int(work.size[1]))
         if r == ks.SEARCH_FOUND:
             return TreeResult(_path(work), int(st[ks.SS_ITER]), sizes, 0.0, "")
@@ -115,13 +108,19 @@ def compiled_rrt_connect(
             return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "max_iter")
         if r == ks.SEARCH_MAX_NODES:
             return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "max_nodes")
-        # SEARCH_YIELD: look at the clock
+        # every other return (a pending edge, a full tree, the check budget) reads the clock
+        if time.perf_counter() > deadline:
+            return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "timeout")
         if progress is not None and st[ks.SS_ITER] // 200 > reported:
             reported = int(st[ks.SS_ITER] // 200)
             progress({"iterations": int(st[ks.SS_ITER]), "tree_sizes": sizes,
                       "best_distance": float(work.best[0])})
-        if time.perf_counter() > deadline:
-            return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "timeout")
+        if r == ks.SEARCH_PENDING:
+            q_a, q_b = work.edge[0].copy(), work.edge[1].copy()
+            verdict = int(checker.finish_motion(q_a, q_b, ks.UNDECIDED))
+        elif r == ks.SEARCH_GROW:
+            work = _grown(work, min(2 * work.nodes.shape[1], int(max_nodes)))
+            st = work.state
 
 
 def _grown(work: ks.SearchWork, cap: int) -> ks.SearchWork:

@@ -1,0 +1,131 @@
+"""urrrt.planning.compiled and urrrt.collision.kernels.search: RRT-Connect in numba.
+
+Truths: a pure-Python SplitMix64 (the published algorithm on Python integers) for the
+random stream; :mod:`independent` (coal on the URDF meshes, no padding) and the checker's
+own certified ``check_motion`` for the paths; the Python reference planner for success
+on the same problems.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from independent import build_truth, dense_free
+
+from urrrt.collision.kernels import search as ks
+from urrrt.collision.scene import Scene
+from urrrt.io.problems import load_problem
+from urrrt.kinematics.robot import Robot
+from urrrt.planning import compiled
+from urrrt.planning.compiled import compiled_rrt_connect
+from urrrt.planning.plan import PlannerSettings, PlanStatus, plan
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+MASK = 2**64 - 1
+
+
+def splitmix64(state: int) -> tuple[int, int]:
+    """(new state, output) of SplitMix64 (Steele, Lea, Flood 2014) on Python integers."""
+    state = (state + 0x9E3779B97F4A7C15) & MASK
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return state, z ^ (z >> 31)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2**63 + 12345, MASK])
+def test_random_stream_is_splitmix64(seed):
+    rng = np.array([seed], dtype=np.uint64)
+    got = ks.random_stream(rng, 200)
+    state, want = seed, []
+    for _ in range(200):
+        state, z = splitmix64(state)
+        want.append((z >> 11) / 2.0**53)
+    np.testing.assert_array_equal(got, want)
+    assert int(rng[0]) == state
+    assert np.all((got >= 0.0) & (got < 1.0))
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    return Robot.load("ur5")
+
+
+def problem_scene(robot, name, padding=0.0):
+    problem = load_problem(BENCH / name)
+    return problem, Scene(robot, problem.obstacles, padding)
+
+
+@pytest.mark.parametrize("name", ["ur5/wall-004.json", "ur5/window-005.json"])
+def test_compiled_path_is_free_under_the_exact_meshes(robot, name):
+    problem, scene = problem_scene(robot, name)
+    res = plan(scene, problem.start, problem.goal, PlannerSettings(compiled=True), rng=0)
+    assert res.success, res.reason
+    path = res.path
+    np.testing.assert_array_equal(path[0], problem.start)
+    np.testing.assert_array_equal(path[-1], problem.goal)
+    assert len(path) >= 3  # the straight segment collides
+    assert res.n_checks > 0 and res.iterations >= 1
+    # every edge is free for the checker's own certified check and for a dense exact check
+    assert all(scene.checker.check_motion(a, b) for a, b in zip(path[:-1], path[1:], strict=True))
+    truth = build_truth(robot, problem.obstacles)
+    assert all(dense_free(truth, a, b, 0.005) for a, b in zip(path[:-1], path[1:], strict=True))
+    # the Python reference planner solves the same problem
+    ref = plan(scene, problem.start, problem.goal, PlannerSettings(compiled=False), rng=0)
+    assert ref.success, ref.reason
+
+
+def test_compiled_search_replays_from_its_seed(robot):
+    problem, scene = problem_scene(robot, "ur5/shelf-003.json")
+    a = plan(scene, problem.start, problem.goal, rng=4)
+    b = plan(Scene(robot, problem.obstacles), problem.start, problem.goal,
+             rng=np.random.default_rng(4))
+    c = plan(scene, problem.start, problem.goal, rng=5)
+    assert a.success and b.success and c.success
+    np.testing.assert_array_equal(a.path, b.path)
+    assert a.iterations == b.iterations
+    assert a.path.shape != c.path.shape or not np.array_equal(a.path, c.path)
+
+
+def test_trees_grow_past_their_first_capacity(robot, monkeypatch):
+    monkeypatch.setattr(compiled, "FIRST_CAPACITY", 2)
+    problem, scene = problem_scene(robot, "ur5/cage-006.json")
+    res = compiled_rrt_connect(scene.checker, problem.start, problem.goal[None],
+                               step_size=0.5, max_iter=100_000, time_limit_s=10.0,
+                               rng=np.random.default_rng(0), local_bias=0.5, local_sigma=1.0)
+    assert res.path is not None and sum(res.tree_sizes) > 4
+    assert all(scene.checker.check_motion(a, b) for a, b in zip(res.path[:-1], res.path[1:],
+                                                                strict=True))
+
+
+def test_edges_the_bounds_cannot_decide_blocked_still_give_free_paths(robot):
+    problem, scene = problem_scene(robot, "ur5/window-005.json")
+    res = compiled_rrt_connect(scene.checker, problem.start, problem.goal[None],
+                               step_size=2.0, max_iter=100_000, time_limit_s=10.0,
+                               rng=np.random.default_rng(1), local_bias=0.5, local_sigma=1.0,
+                               use_coal=False)
+    assert res.path is not None
+    truth = build_truth(robot, problem.obstacles)
+    assert all(dense_free(truth, a, b, 0.005) for a, b in zip(res.path[:-1], res.path[1:],
+                                                              strict=True))
+
+
+def test_limits_end_the_compiled_search_with_their_reason(robot):
+    problem, scene = problem_scene(robot, "slot/slot-1-000000.json", padding=0.01)
+    res = plan(scene, problem.start, problem.goal, PlannerSettings(max_iter=3), rng=0)
+    assert res.status is PlanStatus.MAX_ITER and res.iterations == 3
+    assert "iteration limit of 3" in res.reason and res.path.shape == (0, 6)
+    assert 0.0 < res.best_distance <= np.linalg.norm(problem.goal - problem.start) + 1e-9
+    t0 = time.perf_counter()
+    res = plan(scene, problem.start, problem.goal,
+               PlannerSettings(time_limit_s=0.05, step_size=0.01), rng=0)
+    assert time.perf_counter() - t0 < 0.5
+    assert res.status is PlanStatus.TIMEOUT and "time limit of 0.05 s" in res.reason
+    assert np.isfinite(res.best_distance) and res.best_distance > 0
+    res = compiled_rrt_connect(scene.checker, problem.start, problem.goal[None],
+                               step_size=0.05, max_iter=100_000, time_limit_s=10.0,
+                               rng=np.random.default_rng(0), max_nodes=5)
+    assert res.path is None and res.failure == "max_nodes" and max(res.tree_sizes) == 5
