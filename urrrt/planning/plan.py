@@ -66,7 +66,7 @@ class PlannerSettings:
                                   hi=3600.0)
     local_bias: float = setting(0.5, "RRT-Connect only: probability of sampling near a node "
                                 "of the smaller tree.", lo=0.0, hi=1.0)
-    local_sigma: float = setting(1.0, "Standard deviation per joint of those samples.",
+    local_sigma: float = setting(0.5, "Standard deviation per joint of those samples.",
                                  unit="rad", lo=0.0, lo_open=True, hi=2 * math.pi)
     compiled: bool = setting(True, "RRT-Connect only: run the search loop in compiled code "
                              "(same certified edge checks); false runs the Python reference "
