@@ -12,13 +12,17 @@ reference implementation (``PlannerSettings.compiled = false``).
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 
 import numpy as np
 
+from urrrt.collision.kernels import is_cached
 from urrrt.collision.kernels import search as ks
 from urrrt.planning.tree import MAX_NODES, TreeResult
+
+log = logging.getLogger(__name__)
 
 #: Edge checks per call of the kernel between two looks at the clock (one check takes
 #: about 50 us on the public set, so the time limit is kept to a few ms).
@@ -28,6 +32,19 @@ FIRST_CAPACITY = 1024
 #: An edge the bounds cannot decide goes to coal (True), rather than counting as
 #: blocked; ``docs/bench-results.md`` gives the measurement behind this choice.
 USE_COAL = True
+
+
+def load_kernel(checker) -> None:
+    """Load (or, once after an install or an update, compile: about a minute) the search
+    kernel for ``checker``'s argument types, so that no timed search pays for it."""
+    if ks.rrt_connect_search.signatures:
+        return
+    if not is_cached(ks.rrt_connect_search):
+        log.warning("compiling the planner's search kernel (once; later runs reuse numba's "
+                    "cache)")
+    q = 0.5 * (checker.model.robot.q_lo + checker.model.robot.q_hi)
+    compiled_rrt_connect(checker, q, q[None], step_size=1.0, max_iter=0, time_limit_s=1.0,
+                         rng=np.random.default_rng(0))
 
 
 def compiled_rrt_connect(
@@ -44,6 +61,9 @@ def compiled_rrt_connect(
     local_sigma: float = 0.5,
     max_nodes: int = MAX_NODES,
     use_coal: bool = USE_COAL,
+    bridge_bias: float = 0.0,
+    bridge_sigma: float = 0.3,
+    bridge_tries: int = 4,
 ) -> TreeResult:
     """Grow one tree from ``start`` and one from every goal until they connect.
 
@@ -59,6 +79,8 @@ def compiled_rrt_connect(
         rng: seeds the kernel's random stream (one draw), so a run replays from it.
         use_coal: False counts an edge the bounds cannot decide as blocked (exact,
             less complete) instead of asking coal.
+        bridge_bias, bridge_sigma, bridge_tries: bridge-test sampling for narrow
+            passages (see :class:`urrrt.collision.kernels.search.SearchParams`).
 
     Returns:
         TreeResult with the path from start to one goal, or with ``path=None``.
@@ -91,6 +113,9 @@ def compiled_rrt_connect(
         min_step=float(checker.min_step),
         refine_gap=float(checker.refine_gap),
         use_coal=bool(use_coal),
+        bridge_bias=float(bridge_bias),
+        bridge_sigma=float(bridge_sigma),
+        bridge_tries=int(bridge_tries),
         q_lo=robot.q_lo,
         q_hi=robot.q_hi,
     ))
