@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.certify import certify_motion
+from urrrt.collision.kernels.certify import certify_motion, check_config
 from urrrt.collision.kernels.layout import FREE, JIT, JIT_INLINE, UNDECIDED
 
 # ------------------------------------------------------------ results of a call
@@ -88,6 +88,11 @@ class SearchParams(NamedTuple):
         refine_gap: the checker's refine_gap, m.
         use_coal: an edge the bounds cannot decide goes to the caller (True) or counts
             as blocked (False: exact, less complete).
+        bridge_bias: probability of drawing a uniform sample by the bridge test instead
+            (Hsu et al. 2003: the free midpoint of two blocked configurations, which
+            lies in a narrow passage).
+        bridge_sigma: standard deviation per joint of the bridge's second end, rad.
+        bridge_tries: bridge tests per sample before falling back to a uniform one.
         q_lo: (J,) rad, lower limits of the uniform samples.
         q_hi: (J,) rad, upper limits.
     """
@@ -100,6 +105,9 @@ class SearchParams(NamedTuple):
     min_step: float
     refine_gap: float
     use_coal: bool
+    bridge_bias: float
+    bridge_sigma: float
+    bridge_tries: int
     q_lo: np.ndarray
     q_hi: np.ndarray
 
@@ -209,6 +217,36 @@ def distance(a, b):
     return np.sqrt(d2)
 
 
+# ------------------------------------------------------------ bridge sampling
+@numba.njit(**JIT_INLINE)
+def blocked(q, cargs):
+    """True unless the bounds prove q free (a sampling heuristic: UNDECIDED counts as
+    blocked, so no coal is asked; edges are certified on their own)."""
+    return check_config(q, cargs, False) != FREE
+
+
+@numba.njit(**JIT_INLINE)
+def bridge_sample(out, cargs, pr, rng):
+    """A bridge test sample into out (J,) rad; False when ``bridge_tries`` tests fail."""
+    dim = out.shape[0]
+    q1 = np.empty(dim)
+    q2 = np.empty(dim)
+    for _ in range(pr.bridge_tries):
+        for k in range(dim):
+            q1[k] = pr.q_lo[k] + (pr.q_hi[k] - pr.q_lo[k]) * uniform01(rng)
+        if not blocked(q1, cargs):
+            continue
+        for k in range(dim):
+            q2[k] = q1[k] + pr.bridge_sigma * normal(rng)
+        if not blocked(q2, cargs):
+            continue
+        for k in range(dim):
+            out[k] = 0.5 * (q1[k] + q2[k])
+        if not blocked(out, cargs):
+            return True
+    return False
+
+
 # ------------------------------------------------------------------ the search
 @numba.njit(**JIT)
 def rrt_connect_search(cargs, work, params, verdict, budget):
@@ -244,7 +282,8 @@ def rrt_connect_search(cargs, work, params, verdict, budget):
                 if small != a:
                     a = small
                     st[SS_A] = a
-            else:
+            elif not (pr.bridge_bias > 0.0 and uniform01(w.rng) < pr.bridge_bias
+                      and bridge_sample(q_rand, cargs, pr, w.rng)):
                 for k in range(dim):
                     q_rand[k] = pr.q_lo[k] + (pr.q_hi[k] - pr.q_lo[k]) * uniform01(w.rng)
             near = nearest(nodes[a], size[a], q_rand)
