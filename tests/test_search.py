@@ -129,3 +129,17 @@ def test_limits_end_the_compiled_search_with_their_reason(robot):
                                step_size=0.05, max_iter=100_000, time_limit_s=10.0,
                                rng=np.random.default_rng(0), max_nodes=5)
     assert res.path is None and res.failure == "max_nodes" and max(res.tree_sizes) == 5
+
+
+def test_bridge_samples_only_shape_the_search_every_edge_stays_certified(robot):
+    problem, scene = problem_scene(robot, "ur5/window-005.json")
+    res = compiled_rrt_connect(scene.checker, problem.start, problem.goal[None],
+                               step_size=2.0, max_iter=100_000, time_limit_s=10.0,
+                               rng=np.random.default_rng(2), local_bias=0.5, local_sigma=0.5,
+                               bridge_bias=1.0)
+    assert res.path is not None
+    np.testing.assert_array_equal(res.path[0], problem.start)
+    np.testing.assert_array_equal(res.path[-1], problem.goal)
+    truth = build_truth(robot, problem.obstacles)
+    assert all(dense_free(truth, a, b, 0.005) for a, b in zip(res.path[:-1], res.path[1:],
+                                                              strict=True))
