@@ -143,3 +143,15 @@ def test_bridge_samples_only_shape_the_search_every_edge_stays_certified(robot):
     truth = build_truth(robot, problem.obstacles)
     assert all(dense_free(truth, a, b, 0.005) for a, b in zip(res.path[:-1], res.path[1:],
                                                               strict=True))
+
+
+def test_progress_reports_the_search_as_it_grows(robot):
+    problem, scene = problem_scene(robot, "slot/slot-1-000015.json", padding=0.01)
+    seen: list[dict] = []
+    res = plan(scene, problem.start, problem.goal, PlannerSettings(time_limit_s=1.0),
+               rng=0, progress=seen.append)
+    assert seen, res.status
+    its = [d["iterations"] for d in seen]
+    assert its == sorted(its) and len(set(i // 200 for i in its)) == len(its)
+    assert its[-1] <= res.iterations and all(d["best_distance"] > 0 for d in seen)
+    assert all(1 <= d["tree_sizes"][0] <= res.tree_sizes[0] for d in seen)
