@@ -15,6 +15,9 @@ Modules, by job:
   "surface point inside an obstacle" verdict;
 * :mod:`~urrrt.collision.kernels.certify`: the entry points :func:`certify_motion`,
   :func:`check_config`, :func:`sphere_bounds_at`;
+* :mod:`~urrrt.collision.kernels.search`: RRT-Connect's search loop on
+  :func:`certify_motion` (:func:`~urrrt.collision.kernels.search.rrt_connect_search`,
+  driven by :mod:`urrrt.planning.compiled`);
 * :mod:`~urrrt.collision.kernels.cache`: keeps numba's on-disk cache fresh for the
   package as a whole.
 """
