@@ -124,6 +124,11 @@ def compiled_rrt_connect(
     reported = 0
     st = work.state
     while True:
+        # the clock is read before every call, as the Python planner reads it before every
+        # sample: a limit that has passed ends the search before more work, never after it
+        if time.perf_counter() > deadline:
+            return TreeResult(None, int(st[ks.SS_ITER]), (int(work.size[0]), int(work.size[1])),
+                              float(work.best[0]), "timeout")
         r = ks.rrt_connect_search(args, tuple(work), params, verdict, CHECKS_PER_CALL)
         verdict = -1
         sizes = (int(work.size[0]), int(work.size[1]))
@@ -133,9 +138,6 @@ def compiled_rrt_connect(
             return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "max_iter")
         if r == ks.SEARCH_MAX_NODES:
             return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "max_nodes")
-        # every other return (a pending edge, a full tree, the check budget) reads the clock
-        if time.perf_counter() > deadline:
-            return TreeResult(None, int(st[ks.SS_ITER]), sizes, float(work.best[0]), "timeout")
         if progress is not None and st[ks.SS_ITER] // 200 > reported:
             reported = int(st[ks.SS_ITER] // 200)
             progress({"iterations": int(st[ks.SS_ITER]), "tree_sizes": sizes,
