@@ -211,15 +211,27 @@ def test_bench_trajectories_within_limits_and_collision_free(robot, bench_cases)
 
 
 def test_bench_duration_close_to_toppra_optimum(robot, bench_cases):
+    splines = 0
     for name, scene, path in bench_cases[:3]:
         for method in ("linear-blend", "spline"):
             full = RetimeSettings(velocity_scale=1.0, acceleration_scale=1.0, method=method)
-            traj = retime(robot, path, scene, full)
+            if method == "spline":
+                # The spline leaves the certified segments; where its curve cannot be proven
+                # free with the verifier's 1 mm chord margin it is refused, never returned.
+                try:
+                    traj = retime(robot, path, scene, full)
+                except RetimeError as exc:
+                    assert "use method='linear-blend'" in str(exc), (name, str(exc))
+                    continue
+                splines += 1
+            else:
+                traj = retime(robot, path, scene, full)
             optimum = sum(toppra_optimum(p, robot) for p in traj.pieces)
             # Rounding each piece up to whole 8 ms periods adds at most one period each.
             slack = len(traj.pieces) / traj.rate_hz
             assert traj.duration_s <= 1.02 * optimum + slack, (name, method)
             assert traj.duration_s >= 0.99 * optimum, (name, method)
+    assert splines >= 1  # the spline branch is exercised, not only its refusal
 
 
 def test_scaled_limits_rate_and_slower(robot, bench_cases):
