@@ -35,6 +35,7 @@ See ``docs/collision.md`` for the derivation and the figures.
 from __future__ import annotations
 
 import logging
+import weakref
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -108,7 +109,7 @@ class MotionChecker:
             robot=robot,
             obstacles=obstacles,
             pairs=pack_pairs(scene, slots, self.lever),
-            hulls=pack_hulls(scene, hull_model(scene)),
+            hulls=pack_hulls(scene),
             surface=pack_surface(scene),
         )
         self.n_pairs = len(self.model.pairs.kind)
@@ -229,9 +230,10 @@ def pack_robot(scene) -> kn.RobotPack:
     g_joint, g_R, g_t, s_c, s_r = [], [], [], [], []
     s_geom: list[int] = []
     g_start, g_count, g_outer, g_outer_r = [], [], [], []
+    packs = robot_geometry_packs(scene)
     for g in range(scene.n_robot_geoms):
         obj = gm.geometryObjects[g]
-        centers, radii = _geometry_spheres(obj.geometry)
+        centers, radii = packs[g].sphere_c, packs[g].sphere_r
         g_joint.append(obj.parentJoint)
         g_R.append(obj.placement.rotation)
         g_t.append(obj.placement.translation)
@@ -280,10 +282,11 @@ def lever_arms(scene) -> np.ndarray:
     model, gm = scene.robot.model, scene.geom_model
     link_len = np.linalg.norm(_joint_offsets(model), axis=1)  # |joint i from joint i-1|
     lever = np.zeros((scene.n_robot_geoms, model.njoints - 1))
+    packs = robot_geometry_packs(scene)
     for g in range(scene.n_robot_geoms):
         obj = gm.geometryObjects[g]
         jg = obj.parentJoint
-        radius = float(np.linalg.norm(obj.placement.translation)) + _geometry_radius(obj.geometry)
+        radius = float(np.linalg.norm(obj.placement.translation)) + packs[g].radius
         for j in range(1, jg + 1):  # joints 1..jg move geometry g
             lever[g, j - 1] = link_len[j:jg].sum() + radius
     return lever
@@ -394,24 +397,36 @@ def hull_model(scene) -> pin.GeometryModel:
     return gh
 
 
-def pack_hulls(scene, hulls: pin.GeometryModel) -> kn.HullPack:
+def pack_hulls(scene, hulls: pin.GeometryModel | None = None) -> kn.HullPack:
     """The hull vertices of the robot geometries and their vertex graphs.
 
     Args:
-        hulls: :func:`hull_model` of ``scene``.  A robot mesh contributes its hull's
-            extreme points, a primitive the corners of its bounding box (whose hull
-            contains it).
+        hulls: :func:`hull_model` of ``scene``, or None for the hulls cached with the
+            robot (:func:`robot_geometry_packs`; the same vertices).  A robot mesh
+            contributes its hull's extreme points, a primitive the corners of its
+            bounding box (whose hull contains it).
     """
-    points = []
-    for g in range(scene.n_robot_geoms):
-        if isinstance(scene.geom_model.geometryObjects[g].geometry, coal.BVHModelBase):
-            convex = hulls.geometryObjects[g].geometry
-            points.append(np.asarray(convex.points(), dtype=float))
-        else:
-            points.append(_primitive_corners(scene.geom_model.geometryObjects[g].geometry))
-    points = [_extreme_points(h) for h in points]
+    if hulls is None:
+        points = [gp.hull for gp in robot_geometry_packs(scene)]
+        graphs = [(gp.hull_ptr, gp.hull_idx) for gp in robot_geometry_packs(scene)]
+    else:
+        points = []
+        for g in range(scene.n_robot_geoms):
+            geo = scene.geom_model.geometryObjects[g].geometry
+            if isinstance(geo, coal.BVHModelBase):
+                convex = hulls.geometryObjects[g].geometry
+                points.append(_extreme_points(np.asarray(convex.points(), dtype=float)))
+            else:
+                points.append(_extreme_points(_primitive_corners(geo)))
+        graphs = [_hull_graph(h) for h in points]
     v, start, count = _pack(points)
-    nb_ptr, nb_idx = _hull_graph(points, start)
+    ptr = [np.zeros(1, dtype=np.int64)]
+    idx = []
+    for (g_ptr, g_idx), s0 in zip(graphs, start, strict=True):
+        ptr.append(g_ptr[1:] + (ptr[-1][-1]))
+        idx.append(g_idx + s0)
+    nb_ptr = np.concatenate(ptr).astype(np.int64)
+    nb_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, dtype=np.int64)
     return kn.HullPack(v=v, geom_start=start, geom_count=count, nb_ptr=nb_ptr, nb_idx=nb_idx)
 
 
@@ -423,43 +438,111 @@ def pack_surface(scene) -> kn.SurfacePack:
     box its corners; other primitives get none (coal decides them).  Each voxel
     (``SURFACE_VOXEL``) of points is a group with an enclosing sphere.
     """
-    blocks = []
-    for g in range(scene.n_robot_geoms):
-        geo = scene.geom_model.geometryObjects[g].geometry
-        if isinstance(geo, coal.BVHModelBase):
-            pts = _surface_samples(geo, SURFACE_SPACING)
-        elif isinstance(geo, coal.Box):
-            pts = _primitive_corners(geo)
-        else:
-            pts = np.zeros((0, 3))
-        blocks.append(_voxel_sort(pts, SURFACE_VOXEL))
-    v, starts, _ = _pack(blocks)
-    gr, gs, gn, first, count = [], [], [], [], []
-    gc: list[np.ndarray] = []
-    for pts, s0 in zip(blocks, starts, strict=True):
-        first.append(len(gc))
-        if len(pts):
-            keys = np.floor(pts / SURFACE_VOXEL).astype(np.int64)
-            change = np.flatnonzero(np.any(np.diff(keys, axis=0) != 0, axis=1)) + 1
-            bounds = np.concatenate([[0], change, [len(pts)]])
-            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-                chunk = pts[a:b]
-                c = 0.5 * (chunk.min(axis=0) + chunk.max(axis=0))
-                gc.append(c)
-                gr.append(float(np.linalg.norm(chunk - c, axis=1).max()) + 1e-9)
-                gs.append(int(s0) + int(a))
-                gn.append(int(b - a))
-        count.append(len(gc) - first[-1])
+    packs = robot_geometry_packs(scene)
+    v, starts, _ = _pack([gp.surface for gp in packs])
+    n_groups = np.array([len(gp.group_r) for gp in packs], dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(n_groups)[:-1]]).astype(np.int64)
     i64 = np.int64
     return kn.SurfacePack(
         v=v,
-        group_c=np.array(gc, dtype=float).reshape(-1, 3),
-        group_r=np.array(gr, dtype=float),
-        group_start=np.array(gs, dtype=i64),
-        group_count=np.array(gn, dtype=i64),
-        geom_group_start=np.array(first, dtype=i64),
-        geom_group_count=np.array(count, dtype=i64),
+        group_c=np.concatenate([gp.group_c for gp in packs]).reshape(-1, 3),
+        group_r=np.concatenate([gp.group_r for gp in packs]),
+        group_start=np.concatenate(
+            [gp.group_start + s0 for gp, s0 in zip(packs, starts, strict=True)]).astype(i64),
+        group_count=np.concatenate([gp.group_count for gp in packs]).astype(i64),
+        geom_group_start=first,
+        geom_group_count=n_groups,
     )
+
+
+class GeometryPack(NamedTuple):
+    """What the kernels need of one robot collision geometry, in its own frame (m).
+
+    It depends on the geometry alone, so it is built once per robot geometry and shared
+    by every scene of that robot (:func:`robot_geometry_packs`).
+
+    Attributes:
+        sphere_c: (K, 3) covering sphere centres; sphere_r: (K,) their radii.
+        radius: largest distance of a point of the geometry from its frame's origin
+            (or a bound of it).
+        hull: (V, 3) extreme points of its convex hull (of the bounding box for a
+            primitive other than a mesh).
+        hull_ptr: (V + 1,) int64, hull_idx: (E,) int64 hull vertex graph (CSR, local).
+        surface: (N, 3) surface points, each voxel's points contiguous.
+        group_c: (H, 3), group_r: (H,) enclosing sphere of each voxel group.
+        group_start: (H,) int64 first point of each group (local); group_count: (H,).
+    """
+
+    sphere_c: np.ndarray
+    sphere_r: np.ndarray
+    radius: float
+    hull: np.ndarray
+    hull_ptr: np.ndarray
+    hull_idx: np.ndarray
+    surface: np.ndarray
+    group_c: np.ndarray
+    group_r: np.ndarray
+    group_start: np.ndarray
+    group_count: np.ndarray
+
+
+def geometry_pack(geom) -> GeometryPack:
+    """:class:`GeometryPack` of one coal geometry (a robot mesh, box or other primitive)."""
+    if isinstance(geom, coal.BVHModelBase):
+        verts = np.asarray(geom.vertices(), dtype=float)
+        tris = _triangles(geom)
+        centers, radii = _covering_spheres(verts, tris, SPHERE_SPACING)
+        radius = float(np.linalg.norm(verts, axis=1).max())
+        hull_geo = geom.clone()
+        hull_geo.buildConvexHull(True, "Qt")
+        hull = _extreme_points(np.asarray(hull_geo.convex.points(), dtype=float))
+        surface = _surface_samples(verts, tris, SURFACE_SPACING)
+    else:
+        centers, radii = _geometry_spheres(geom)
+        radius = _geometry_radius(geom)
+        hull = _extreme_points(_primitive_corners(geom))
+        surface = _primitive_corners(geom) if isinstance(geom, coal.Box) else np.zeros((0, 3))
+    surface = _voxel_sort(surface, SURFACE_VOXEL)
+    ptr, idx = _hull_graph(hull)
+    gc, gr, gs, gn = _voxel_groups(surface, SURFACE_VOXEL)
+    return GeometryPack(centers, radii, radius, hull, ptr, idx, surface, gc, gr, gs, gn)
+
+
+#: GeometryPacks of each robot's own collision geometries, built on first use and kept
+#: while the Robot lives (a Robot is read-only, so they never go stale).
+_ROBOT_PACKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def robot_geometry_packs(scene) -> list[GeometryPack]:
+    """The :class:`GeometryPack` of every robot geometry of ``scene``, in geometry order.
+
+    The robot's own URDF geometries are built once per :class:`Robot` and shared by all
+    its scenes; the tool and attached parts (a few primitives) are built per scene.
+    """
+    robot = scene.robot
+    own = _ROBOT_PACKS.get(robot)
+    if own is None:
+        own = tuple(geometry_pack(obj.geometry) for obj in robot.collision_model.geometryObjects)
+        _ROBOT_PACKS[robot] = own
+    objs = scene.geom_model.geometryObjects
+    return list(own[: scene.n_robot_geoms]) + [
+        geometry_pack(objs[g].geometry) for g in range(len(own), scene.n_robot_geoms)
+    ]
+
+
+def _voxel_groups(pts: np.ndarray, voxel: float):
+    """The voxel groups of (n, 3) voxel-sorted points: centres (H, 3), radii (H,) of
+    their enclosing spheres, first points (H,) and counts (H,)."""
+    if len(pts) == 0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    keys = np.floor(pts / voxel).astype(np.int64)
+    change = np.flatnonzero(np.any(np.diff(keys, axis=0) != 0, axis=1)) + 1
+    first = np.concatenate([[0], change]).astype(np.int64)
+    count = np.diff(np.concatenate([first, [len(pts)]])).astype(np.int64)
+    c = 0.5 * (np.minimum.reduceat(pts, first, axis=0) + np.maximum.reduceat(pts, first, axis=0))
+    d = np.linalg.norm(pts - np.repeat(c, count, axis=0), axis=1)
+    r = np.maximum.reduceat(d, first) + 1e-9
+    return c, r, first, count
 
 
 def _exact_geometry_data(scene) -> pin.GeometryData:
@@ -523,20 +606,15 @@ def _box_spheres(half: np.ndarray, spacing: float):
 
 
 def _geometry_spheres(geom) -> tuple[np.ndarray, np.ndarray]:
-    """Covering spheres of a coal geometry in its own frame: centres (K, 3) m, radii (K,) m."""
-    if isinstance(geom, coal.BVHModelBase):
-        verts = np.asarray(geom.vertices(), dtype=float)
-        return _covering_spheres(verts, _triangles(geom), SPHERE_SPACING)
+    """Covering spheres of a coal primitive in its own frame: centres (K, 3) m, radii (K,) m."""
     if isinstance(geom, coal.Sphere):
         return np.zeros((1, 3)), np.array([geom.radius])
     return _box_spheres(_primitive_half(geom), SPHERE_SPACING)
 
 
 def _geometry_radius(geom) -> float:
-    """Largest distance (m) of a point of a coal geometry from its frame's origin, or a
+    """Largest distance (m) of a point of a coal primitive from its frame's origin, or a
     bound of it (the bounding box corner of a primitive other than a sphere)."""
-    if isinstance(geom, coal.BVHModelBase):
-        return float(np.linalg.norm(np.asarray(geom.vertices(), dtype=float), axis=1).max())
     if isinstance(geom, coal.Sphere):
         return float(geom.radius)
     return float(np.linalg.norm(_primitive_half(geom)))
@@ -599,13 +677,14 @@ def _primitive_corners(geom) -> np.ndarray:
     return signs * _primitive_half(geom)
 
 
-def _surface_samples(bvh, spacing: float) -> np.ndarray:
-    """Points on the triangles of a coal BVH mesh, at most ``spacing`` m apart (M, 3).
+def _surface_samples(verts: np.ndarray, tris: np.ndarray, spacing: float) -> np.ndarray:
+    """Points on the triangles of a mesh, at most ``spacing`` m apart (M, 3).
+
+    Args:
+        verts: (V, 3) m.  tris: (T, 3) vertex indices.
 
     Every point lies on the surface, so one inside a solid obstacle proves contact.
     """
-    verts = np.asarray(bvh.vertices(), dtype=float)
-    tris = _triangles(bvh)
     out = [verts]
     a, b, c = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
     longest = np.max(
@@ -629,10 +708,9 @@ def _surface_samples(bvh, spacing: float) -> np.ndarray:
 
 
 def _triangles(bvh) -> np.ndarray:
-    """(T, 3) vertex indices of a coal BVH mesh."""
-    return np.array(
-        [[bvh.tri_indices(i)[j] for j in range(3)] for i in range(bvh.num_tris)], dtype=np.int64
-    )
+    """(T, 3) vertex indices of a coal BVH mesh (coal hands them out one triangle a call)."""
+    tris = map(bvh.tri_indices, range(bvh.num_tris))
+    return np.array([(t[0], t[1], t[2]) for t in tris], dtype=np.int64).reshape(-1, 3)
 
 
 def _extreme_points(points: np.ndarray) -> np.ndarray:
@@ -640,22 +718,18 @@ def _extreme_points(points: np.ndarray) -> np.ndarray:
     return points[np.sort(ConvexHull(points).vertices)]
 
 
-def _hull_graph(hulls: list[np.ndarray], starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex adjacency of each convex hull (CSR over the packed vertex indices).
+def _hull_graph(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex adjacency of the convex hull of (V, 3) extreme points, as CSR over their
+    indices: ptr (V + 1,) int64, idx (E,) int64, each vertex's neighbours sorted.
 
-    Used by the kernels' hill-climbing support function.  Returns (ptr (V+1,), idx).
+    Used by the kernels' hill-climbing support function.
     """
-    neighbours: list[set[int]] = []
-    for h, s0 in zip(hulls, starts, strict=True):
-        adj: list[set[int]] = [set() for _ in range(len(h))]
-        for tri in ConvexHull(h).simplices:
-            for i in tri:
-                adj[i].update(int(j) for j in tri if j != i)
-        neighbours += [{int(s0) + j for j in a} for a in adj]
-    ptr = np.zeros(len(neighbours) + 1, dtype=np.int64)
-    ptr[1:] = np.cumsum([len(a) for a in neighbours])
-    idx = np.array([j for a in neighbours for j in sorted(a)], dtype=np.int64)
-    return ptr, idx
+    tri = ConvexHull(hull).simplices
+    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by (from, to)
+    ptr = np.zeros(len(hull) + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum(np.bincount(edges[:, 0], minlength=len(hull)))
+    return ptr, edges[:, 1].astype(np.int64)
 
 
 def _voxel_sort(points: np.ndarray, voxel: float) -> np.ndarray:
