@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -76,6 +77,18 @@ class DenseCheck:
     index: int = -1
     q: np.ndarray | None = None
     reason: str = ""
+
+
+def _checked_padding(padding) -> float:
+    """``padding`` as a float in m.
+
+    Raises:
+        SceneError: not a number between 0 and 0.5 m.
+    """
+    value = float(padding)
+    if not np.isfinite(value) or value < 0 or value > 0.5:
+        raise SceneError(f"padding must be between 0 and 0.5 m, got {padding!r}")
+    return value
 
 
 def _geom_link_name(robot: Robot, gname: str) -> str:
@@ -156,28 +169,47 @@ class Scene:
     def __post_init__(self) -> None:
         obstacles = tuple(self.obstacles)
         object.__setattr__(self, "obstacles", obstacles)
-        padding = float(self.padding)
-        if not np.isfinite(padding) or padding < 0 or padding > 0.5:
-            raise SceneError(f"padding must be between 0 and 0.5 m, got {self.padding!r}")
-        object.__setattr__(self, "padding", padding)
-        names = [o.name for o in obstacles] + [part.shape.name for part in self.attached]
-        dup = sorted({n for n in names if names.count(n) > 1})
+        object.__setattr__(self, "padding", _checked_padding(self.padding))
+        names = Counter([o.name for o in obstacles] + [part.shape.name for part in self.attached])
+        dup = sorted(n for n, count in names.items() if count > 1)
         if dup:
             raise SceneError(f"obstacle names must be unique; repeated: {', '.join(dup)}")
+        object.__setattr__(self, "attached", tuple(self.attached))
+        gm, n_robot = self._geometry_model()
+        allowed = _allowed_pairs(self.allowed, self.robot, obstacles, gm, n_robot)
+        object.__setattr__(self, "allowed", allowed)
+        if allowed:
+            names_of = _geom_names(self.robot, gm, n_robot, range(len(gm.geometryObjects)))
+            for pair in list(gm.collisionPairs):
+                if frozenset((names_of[pair.first], names_of[pair.second])) in allowed:
+                    gm.removeCollisionPair(pair)
+        object.__setattr__(self, "geom_model", gm)
+        object.__setattr__(self, "n_robot_geoms", n_robot)
+        self._init_queries()
+        # The base never moves: an obstacle touching it makes every configuration invalid.
+        base_hits = self._fixed_contacts()
+        if base_hits:
+            raise SceneError(
+                "obstacle(s) intersect the robot's fixed base, so every configuration would "
+                f"collide: {', '.join(str(c) for c in base_hits)}; move them (base_link's "
+                "mesh reaches down to z = -0.003 m, so a floor must lie below that)"
+            )
+
+    def _geometry_model(self) -> tuple[pin.GeometryModel, int]:
+        """The robot's GeometryModel with the tool, the attached parts and the obstacles
+        added, and its collision pairs; returns it and the number of robot geometries."""
         robot = self.robot
         gm = robot.collision_model.copy()
         n_robot = len(gm.geometryObjects)
         robot_ids = list(range(n_robot))
         link_ids = list(robot_ids)
-        attached = tuple(self.attached)
-        object.__setattr__(self, "attached", attached)
         on_tool0 = [] if self.tool is None else [(f"tool:{self.tool.shape.name}", self.tool)]
-        on_tool0 += [(part.shape.name, part) for part in attached]
+        on_tool0 += [(part.shape.name, part) for part in self.attached]
+        fid = robot.model.getFrameId("tool0")
+        frame = robot.model.frames[fid]
+        T_joint_tool0 = frame.placement
         for gname, carried in on_tool0:
             shape = carried.shape
-            fid = robot.model.getFrameId("tool0")
-            frame = robot.model.frames[fid]
-            T_joint_tool0 = frame.placement
             placement = T_joint_tool0 * pin.SE3(shape.pose())
             gobj = pin.GeometryObject(gname, frame.parentJoint, fid, placement, shape.geometry())
             tool_id = gm.addGeometryObject(gobj)
@@ -187,42 +219,32 @@ class Scene:
             robot_ids.append(tool_id)
             n_robot += 1
         obstacle_ids = []
-        for obs in obstacles:
+        for obs in self.obstacles:
             gobj = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose()), obs.geometry())
             obstacle_ids.append(gm.addGeometryObject(gobj))
         # Geometry fixed to the world (base_link) never moves: it is checked once against
-        # the obstacles, unpadded, below, and needs no pair in every query.  Padding it
-        # would only reject a table that sits just under the base.
+        # the obstacles, unpadded, when the scene is built, and needs no pair in every
+        # query.  Padding it would only reject a table that sits just under the base.
         moving = [k for k in robot_ids if gm.geometryObjects[k].parentJoint != 0]
         for k in moving:
             for o in obstacle_ids:
                 gm.addCollisionPair(pin.CollisionPair(k, o))
-        allowed = _allowed_pairs(self.allowed, robot, obstacles, gm, n_robot)
-        object.__setattr__(self, "allowed", allowed)
-        for pair in list(gm.collisionPairs) if allowed else ():
-            if frozenset(_geom_names(robot, gm, n_robot, (pair.first, pair.second))) in allowed:
-                gm.removeCollisionPair(pair)
-        object.__setattr__(self, "geom_model", gm)
-        object.__setattr__(self, "n_robot_geoms", n_robot)
-        gd = pin.GeometryData(gm)
-        for k, pair in enumerate(gm.collisionPairs):
-            req = gd.collisionRequests[k]
+        return gm, n_robot
+
+    def _init_queries(self) -> None:
+        """This scene's private query buffers: pinocchio Data, and GeometryData whose
+        robot-obstacle requests carry the padding as coal's security margin."""
+        gd = pin.GeometryData(self.geom_model)
+        n_robot, padding = self.n_robot_geoms, self.padding
+        for req, pair in zip(gd.collisionRequests, self.geom_model.collisionPairs, strict=True):
             req.enable_contact = False
             req.num_max_contacts = 1
             if pair.second >= n_robot or pair.first >= n_robot:
                 req.security_margin = padding
         object.__setattr__(self, "_geom_data", gd)
-        object.__setattr__(self, "_data", robot.model.createData())
+        object.__setattr__(self, "_data", self.robot.model.createData())
         object.__setattr__(self, "_checker", [])
         object.__setattr__(self, "_unpadded", [])
-        # The base never moves: an obstacle touching it makes every configuration invalid.
-        base_hits = self._fixed_contacts()
-        if base_hits:
-            raise SceneError(
-                "obstacle(s) intersect the robot's fixed base, so every configuration would "
-                f"collide: {', '.join(str(c) for c in base_hits)}; move them (base_link's "
-                "mesh reaches down to z = -0.003 m, so a floor must lie below that)"
-            )
 
     # --------------------------------------------------------------- helpers
     @property
@@ -257,9 +279,22 @@ class Scene:
         return hits
 
     def with_padding(self, padding: float) -> Scene:
-        """The same robot, obstacles, tool and attached parts with another padding (m)."""
-        return Scene(self.robot, self.obstacles, padding, self.tool, self.allowed,
-                     self.attached)
+        """The same robot, obstacles, tool and attached parts with another padding (m).
+
+        The two scenes share their (read-only) GeometryModel: only the padding of the
+        queries differs, so this costs a fraction of building the scene.
+
+        Raises:
+            SceneError: a padding outside [0, 0.5] m.
+        """
+        other = object.__new__(Scene)
+        for f in dataclasses.fields(self):
+            if f.name in ("robot", "obstacles", "tool", "allowed", "attached", "geom_model",
+                          "n_robot_geoms"):
+                object.__setattr__(other, f.name, getattr(self, f.name))
+        object.__setattr__(other, "padding", _checked_padding(padding))
+        other._init_queries()
+        return other
 
     def with_attached(self, name: str, q: np.ndarray) -> Scene:
         """This scene with obstacle ``name`` carried on tool0 from joint angles q (6,) rad.
