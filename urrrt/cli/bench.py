@@ -79,6 +79,10 @@ def register(subparsers) -> None:
     p.add_argument("--shortcut-iterations", type=like_setting(ShortcutSettings, "iterations"),
                    default=None, metavar="N",
                    help="random shortcut attempts per path (default: the library default, 12)")
+    p.add_argument("--scaling", action="store_true",
+                   help="instead: plan the table problems (--problems, default table-*.json) "
+                        "with 10, 100 and 1000 small boxes added and report the scene build "
+                        "and plan times per count (urrrt.bench.scaling)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -91,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
     from urrrt.io.problems import is_mbm_folder, load_mbm_problems, load_problems
 
     robots = RobotCache()
+    if args.scaling:
+        return _run_scaling(args, robots)
     if is_mbm_folder(args.problems_dir):
         if args.robot is None:
             raise InvalidArgument(f"{printable(args.problems_dir)} is a MotionBenchMaker folder "
@@ -145,4 +151,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"urrrt bench: {len(report.summary['invalid_paths'])} returned path(s) are "
               "invalid (see summary.md)", file=sys.stderr)
         return EXIT_INVALID_PATH
+    return 0
+
+
+def _run_scaling(args: argparse.Namespace, robots) -> int:
+    """``urrrt bench --scaling``: the table of :mod:`urrrt.bench.scaling` into ``summary.md``."""
+    from urrrt.bench.runner import BenchSettings
+    from urrrt.bench.scaling import format_scaling, run_scaling
+    from urrrt.io.outdir import OutputDir
+    from urrrt.io.problems import load_problems
+
+    problems = load_problems(args.problems_dir, args.problems or "table-*.json", args.limit)
+    robot, _ = robots.get(problems[0].robot, None)
+    padding = DEFAULT_PADDING if args.padding is None else args.padding
+    settings = BenchSettings(planner=args.planner, seeds=args.seeds,
+                             time_limit_s=args.time_limit, padding=padding, baseline="none",
+                             shortcut_iterations=args.shortcut_iterations)
+    text = format_scaling(run_scaling(problems, robot, settings))
+    with OutputDir(args.out, "bench-scaling") as out:
+        out.path("summary.md").write_text(text)
+        out.commit()
+    print(text, end="")
+    print(f"results: {args.out}/summary.md")
     return 0

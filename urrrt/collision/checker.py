@@ -45,6 +45,8 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
+from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
+from urrrt.collision.kernels.certify import EVAL_TARGET
 from urrrt.errors import SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
@@ -113,6 +115,11 @@ class MotionChecker:
             surface=pack_surface(scene),
         )
         self.n_pairs = len(self.model.pairs.kind)
+        #: (P,) int64 collision pair of each kernel pair, -1 for an obstacle group's pair
+        self.coal_pair = coal_pairs(scene, slots)
+        #: (O,) int64 obstacle geometry of each rounded box (they are packed in geometry order)
+        self._box_geom = np.array([gi for gi, (kind, _) in sorted(slots.items())
+                                   if kind != kn.PAIR_PLANE], dtype=np.int64)
         self._work = kn.make_workspace(self.model, self.max_nodes)
         # both as the kernels' entry points take them (kernels.layout.pack_args)
         self._args = kn.pack_args(self.model, self._work)
@@ -188,16 +195,41 @@ class MotionChecker:
         gm, gd = self.scene.geom_model, self._gd
         self.stats.coal_fallbacks += 1
         pin.updateGeometryPlacements(self.scene.robot.model, self._data, gm, gd, ws.q[node])
-        self.stats.exact_collisions += 1
-        if pin.computeCollision(gm, gd, k):
-            return False
-        self.stats.exact_distances += 1
-        d = pin.computeDistance(gm, gd, k).min_distance - self.model.pairs.padding[k]
+        if self.coal_pair[k] < 0:
+            d = self._group_distance(node, k)
+        else:
+            self.stats.exact_collisions += 1
+            if pin.computeCollision(gm, gd, int(self.coal_pair[k])):
+                return False
+            self.stats.exact_distances += 1
+            d = pin.computeDistance(gm, gd, int(self.coal_pair[k])).min_distance
+            d -= self.model.pairs.padding[k]
         if not d > 0.0:  # no contact reported but no clearance either: be conservative
             return False
         ws.exact[node, k] = True
         ws.exact_value[node, k] = d
         return True
+
+    def _group_distance(self, node: int, k: int) -> float:
+        """A lower bound (m) of (distance - padding) of group pair k at ``node``, whose
+        geometry placements are set: coal's exact distance for the members the kernel
+        bounds cannot separate, those bounds for the others; -inf when a member collides.
+        """
+        pairs, obstacles = self.model.pairs, self.model.obstacles
+        a, group = int(pairs.a[k]), int(pairs.b[k])
+        first = int(obstacles.member_start[group])
+        members = obstacles.members[first:first + int(obstacles.member_count[group])]
+        bounds = np.empty(len(members))
+        kn.group_member_bounds(node, k, self._args, EVAL_TARGET, COARSE_CLEARANCE, bounds)
+        gm, gd = self.scene.geom_model, self._gd
+        for n in np.flatnonzero(bounds <= 0.0):
+            kc = gm.findCollisionPair(pin.CollisionPair(a, int(self._box_geom[members[n]])))
+            self.stats.exact_collisions += 1
+            if pin.computeCollision(gm, gd, kc):
+                return -np.inf
+            self.stats.exact_distances += 1
+            bounds[n] = pin.computeDistance(gm, gd, kc).min_distance - pairs.padding[k]
+        return float(bounds.min())
 
     @property
     def fast_configs(self) -> int:
@@ -295,8 +327,12 @@ def lever_arms(scene) -> np.ndarray:
 def pack_obstacles(scene) -> tuple[kn.ObstaclePack, dict[int, tuple[int, int]]]:
     """The static obstacles of ``scene`` as rounded boxes that contain them, and floors.
 
+    With :data:`GROUP_MIN_OBSTACLES` or more box-like obstacles that every moving robot
+    geometry is checked against, those are also grouped (:func:`obstacle_groups`): their
+    pairs become one ``PAIR_GROUP`` pair per geometry and group.
+
     Returns the pack and, per obstacle geometry index, (pair kind, index in the pack):
-    (PAIR_BOX, rounded box) or (PAIR_PLANE, plane).
+    (PAIR_BOX, rounded box), (PAIR_PLANE, plane) or (PAIR_GROUP, group).
 
     Raises:
         SceneError: a half-space that is not a horizontal floor, or an obstacle geometry
@@ -325,34 +361,115 @@ def pack_obstacles(scene) -> tuple[kn.ObstaclePack, dict[int, tuple[int, int]]]:
             o_round.append(rb.rounding)
             o_exact.append(rb.exact)
     z3 = np.zeros((0, 3))
+    box_c = np.array(o_c).reshape(-1, 3)
+    box_R = np.array(o_R).reshape(-1, 3, 3)
+    box_half = np.array(o_half).reshape(-1, 3)
+    box_round = np.array(o_round, dtype=float)
+    box_exact = np.array(o_exact, dtype=np.bool_)
+    groupable = _fully_paired_boxes(scene, slots)
+    groups: list[np.ndarray] = []
+    if len(groupable) >= GROUP_MIN_OBSTACLES:
+        boxes = np.array([slots[gi][1] for gi in groupable], dtype=np.int64)
+        half_world = np.einsum("nij,nj->ni", np.abs(box_R[boxes]), box_half[boxes])
+        half_world += box_round[boxes, None]
+        local = obstacle_groups(box_c[boxes], half_world)
+        groups = [boxes[g] for g in local]
+        lo_w, hi_w = box_c[boxes] - half_world, box_c[boxes] + half_world
+        lo_g = np.array([lo_w[g].min(axis=0) for g in local])
+        hi_g = np.array([hi_w[g].max(axis=0) for g in local])
+        g_c, g_half = 0.5 * (lo_g + hi_g), 0.5 * (hi_g - lo_g)
+        group_of = {int(b): k for k, members in enumerate(groups) for b in members}
+        for gi in groupable:
+            slots[gi] = (kn.PAIR_GROUP, group_of[slots[gi][1]])
+        n_box = len(box_c)
+        box_c = np.concatenate([box_c, g_c])
+        box_R = np.concatenate([box_R, np.repeat(np.eye(3)[None], len(groups), axis=0)])
+        box_half = np.concatenate([box_half, g_half])
+        box_round = np.concatenate([box_round, np.zeros(len(groups))])
+        box_exact = np.concatenate([box_exact, np.zeros(len(groups), dtype=np.bool_)])
+        group_box = np.arange(n_box, n_box + len(groups), dtype=np.int64)
+    else:
+        group_box = np.zeros(0, dtype=np.int64)
+    counts = np.array([len(m) for m in groups], dtype=np.int64)
     pack = kn.ObstaclePack(
-        box_c=np.array(o_c) if o_c else z3,
-        box_R=np.array(o_R) if o_R else np.zeros((0, 3, 3)),
-        box_half=np.array(o_half) if o_half else z3,
-        box_round=np.array(o_round) if o_round else np.zeros(0),
-        box_exact=np.array(o_exact, dtype=np.bool_) if o_exact else np.zeros(0, dtype=np.bool_),
-        plane_z=np.array(pl_z) if pl_z else np.zeros(0),
+        box_c=box_c if len(box_c) else z3,
+        box_R=box_R,
+        box_half=box_half if len(box_half) else z3,
+        box_round=box_round,
+        box_exact=box_exact,
+        plane_z=np.array(pl_z, dtype=float),
+        group_box=group_box,
+        member_start=(np.cumsum(counts) - counts).astype(np.int64),
+        member_count=counts,
+        members=np.concatenate(groups).astype(np.int64) if groups else np.zeros(0, np.int64),
     )
     return pack, slots
 
 
+#: A scene groups its box-like obstacles (:func:`obstacle_groups`) from this many on.
+GROUP_MIN_OBSTACLES = 48
+
+
+def obstacle_groups(center: np.ndarray, half: np.ndarray) -> list[np.ndarray]:
+    """Spatial groups of n axis-aligned boxes (centres (n, 3) m, half extents (n, 3) m):
+    lists of indices into them, each of at most ``ceil(sqrt(n))`` (8..128) boxes.
+
+    The boxes are split at the median of their centres along the longest side of the
+    group's bounding box, recursively, so a group holds neighbouring boxes.
+    """
+    size = int(np.clip(np.ceil(np.sqrt(len(center))), 8, 128))
+    out, todo = [], [np.arange(len(center))]
+    while todo:
+        idx = todo.pop()
+        if len(idx) <= size:
+            out.append(idx)
+            continue
+        lo = (center[idx] - half[idx]).min(axis=0)
+        hi = (center[idx] + half[idx]).max(axis=0)
+        axis = int(np.argmax(hi - lo))
+        order = idx[np.argsort(center[idx, axis], kind="stable")]
+        mid = len(order) // 2
+        todo += [order[mid:], order[:mid]]
+    return out
+
+
+def _fully_paired_boxes(scene, slots: dict[int, tuple[int, int]]) -> list[int]:
+    """The rounded-box obstacle geometries that have a pair with every moving robot
+    geometry (none of their pairs is an allowed contact), in geometry order."""
+    gm, nr = scene.geom_model, scene.n_robot_geoms
+    n_moving = sum(gm.geometryObjects[g].parentJoint != 0 for g in range(nr))
+    n_pairs: dict[int, int] = {}
+    for pair in gm.collisionPairs:
+        if pair.second >= nr:
+            n_pairs[pair.second] = n_pairs.get(pair.second, 0) + 1
+    return [gi for gi, (kind, _) in slots.items()
+            if kind == kn.PAIR_BOX and n_pairs.get(gi, 0) == n_moving]
+
+
 def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> kn.PairPack:
-    """The collision pairs of ``scene``, in the order of its ``collisionPairs``.
+    """The collision pairs of ``scene`` for the kernels.
 
     Args:
         slots: per obstacle geometry, (pair kind, index), from :func:`pack_obstacles`.
         lever: (G, J) m/rad lever arms from :func:`lever_arms`.
 
+    The pairs with obstacles outside groups keep the order of the scene's
+    ``collisionPairs`` (pair k is collision pair :func:`coal_pairs` [k]); one
+    ``PAIR_GROUP`` pair per moving geometry and obstacle group follows them.
     A robot-obstacle pair's weight row is its geometry's lever row; a self pair's is
     the deeper geometry's row with the joints shared by both set to zero, because they
     do not change the two geometries' relative pose.
     """
     gm, nr = scene.geom_model, scene.n_robot_geoms
     p_kind, p_a, p_b, p_pad, W, p_hi = [], [], [], [], [], []
+    grouped: dict[tuple[int, int], None] = {}
     for pair in gm.collisionPairs:
         a, b = pair.first, pair.second
         if b >= nr:
             kind, slot = slots[b]
+            if kind == kn.PAIR_GROUP:
+                grouped[(a, slot)] = None
+                continue
             p_kind.append(kind)
             p_a.append(a)
             p_b.append(slot)
@@ -370,15 +487,33 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
             p_pad.append(0.0)
             W.append(w)
             p_hi.append(hi_g)
+    for a, group in grouped:
+        p_kind.append(kn.PAIR_GROUP)
+        p_a.append(a)
+        p_b.append(group)
+        p_pad.append(scene.padding)
+        W.append(lever[a])
+        p_hi.append(a)
     i64 = np.int64
     return kn.PairPack(
         kind=np.array(p_kind, dtype=i64),
         a=np.array(p_a, dtype=i64),
         b=np.array(p_b, dtype=i64),
         padding=np.array(p_pad),
-        weight=np.array(W),
+        weight=np.array(W).reshape(-1, lever.shape[1]),
         moving=np.array(p_hi, dtype=i64),
     )
+
+
+def coal_pairs(scene, slots: dict[int, tuple[int, int]]) -> np.ndarray:
+    """(P,) int64: the collision pair of each kernel pair of :func:`pack_pairs`, -1 for a
+    group pair (each member has its own collision pair)."""
+    nr = scene.n_robot_geoms
+    direct = [k for k, pair in enumerate(scene.geom_model.collisionPairs)
+              if pair.second < nr or slots[pair.second][0] != kn.PAIR_GROUP]
+    n_group = len({(pair.first, slots[pair.second][1]) for pair in scene.geom_model.collisionPairs
+                   if pair.second >= nr and slots[pair.second][0] == kn.PAIR_GROUP})
+    return np.array(direct + [-1] * n_group, dtype=np.int64)
 
 
 def hull_model(scene) -> pin.GeometryModel:

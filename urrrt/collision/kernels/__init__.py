@@ -13,6 +13,8 @@ Modules, by job:
 * :mod:`~urrrt.collision.kernels.gjk`: hull support functions, simplex, GJK lower bound;
 * :mod:`~urrrt.collision.kernels.bounds`: sphere, hull and floor bounds, the exact
   "surface point inside an obstacle" verdict;
+* :mod:`~urrrt.collision.kernels.groups`: the broad phase, a robot geometry against a
+  group of many obstacles;
 * :mod:`~urrrt.collision.kernels.certify`: the entry points :func:`certify_motion`,
   :func:`check_config`, :func:`sphere_bounds_at`;
 * :mod:`~urrrt.collision.kernels.cache`: keeps numba's on-disk cache fresh for the
@@ -25,12 +27,14 @@ from pathlib import Path
 
 from urrrt.collision.kernels.cache import drop_stale, is_cached
 from urrrt.collision.kernels.certify import certify_motion, check_config, sphere_bounds_at
+from urrrt.collision.kernels.groups import group_member_bounds
 from urrrt.collision.kernels.layout import (
     COLLIDES,
     FREE,
     N_STATE,
     N_STATS,
     PAIR_BOX,
+    PAIR_GROUP,
     PAIR_PLANE,
     PAIR_SELF,
     ST_NODE,
@@ -67,6 +71,7 @@ __all__ = [
     "N_STATE",
     "N_STATS",
     "PAIR_BOX",
+    "PAIR_GROUP",
     "PAIR_PLANE",
     "PAIR_SELF",
     "STAT_BUDGET_OUT",
@@ -89,6 +94,7 @@ __all__ = [
     "SurfacePack",
     "Workspace",
     "certify_motion",
+    "group_member_bounds",
     "check_config",
     "is_cached",
     "make_workspace",

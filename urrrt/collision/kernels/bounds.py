@@ -20,7 +20,13 @@ import numpy as np
 
 from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, min_proj, to_world
 from urrrt.collision.kernels.gjk import GJK_TOL, gjk_lower_bound
-from urrrt.collision.kernels.layout import JIT_INLINE, PAIR_BOX, PAIR_PLANE, PAIR_SELF
+from urrrt.collision.kernels.groups import (
+    group_hull_bound,
+    group_sphere_bound,
+    group_vertex_inside,
+    surface_inside,
+)
+from urrrt.collision.kernels.layout import JIT_INLINE, PAIR_BOX, PAIR_GROUP, PAIR_PLANE, PAIR_SELF
 
 #: Above this outer-sphere clearance (m) the outer sphere's bound is kept as it is.
 COARSE_CLEARANCE = 0.25
@@ -76,6 +82,8 @@ def sphere_bounds(i, model, ws):
                 if d < best:
                     best = d
                     bs = s
+        elif kind == PAIR_GROUP:
+            best, bs = group_sphere_bound(cw, a, b, robot, obstacles, COARSE_CLEARANCE)
         else:  # PAIR_SELF
             oa = g_outer[a]
             ob = g_outer[b]
@@ -116,6 +124,8 @@ def plane_bound(i, p, model, ws, target):
     b = pairs.b[p]
     kind = pairs.kind[p]
     pad = pairs.padding[p]
+    if kind == PAIR_GROUP:
+        return group_hull_bound(i, p, model, ws, target, COARSE_CLEARANCE)
     u = np.empty(3)
     va = np.empty(3)
     if kind == PAIR_PLANE:  # exact for a horizontal floor: lowest vertex
@@ -146,26 +156,14 @@ def vertex_inside(i, p, model, ws):
     obstacle at node i, whose geometry poses are set.
 
     Only meaningful (and only called) for PAIR_BOX pairs whose obstacle is represented
-    exactly; then it is an exact collision verdict.  The points are grouped by voxel; a
+    exactly, or PAIR_GROUP pairs (their members that are); then it is an exact
+    collision verdict.  The points are grouped by voxel; a
     group whose enclosing sphere stays outside the obstacle is skipped.
     """
-    pairs, obstacles, surface = model.pairs, model.obstacles, model.surface
-    a = pairs.a[p]
+    pairs, obstacles = model.pairs, model.obstacles
+    if pairs.kind[p] == PAIR_GROUP:
+        return group_vertex_inside(i, p, model, ws)
     b = pairs.b[p]
     if not obstacles.box_exact[b]:
         return False
-    R, t = ws.geom_R[i, a], ws.geom_t[i, a]
-    c, Rb, half = obstacles.box_c[b], obstacles.box_R[b], obstacles.box_half[b]
-    v = np.empty(3)
-    lim = obstacles.box_round[b] + pairs.padding[p]
-    first = surface.geom_group_start[a]
-    for h in range(first, first + surface.geom_group_count[a]):
-        to_world(R, t, surface.group_c[h], v)
-        if box_sdist(v, c, Rb, half) - surface.group_r[h] >= lim:
-            continue
-        start = surface.group_start[h]
-        for k in range(start, start + surface.group_count[h]):
-            to_world(R, t, surface.v[k], v)
-            if box_sdist(v, c, Rb, half) < lim:
-                return True
-    return False
+    return surface_inside(i, pairs.a[p], b, obstacles.box_round[b] + pairs.padding[p], model, ws)

@@ -26,6 +26,7 @@ from urrrt.collision.kernels.layout import (
     JIT,
     JIT_INLINE,
     PAIR_BOX,
+    PAIR_GROUP,
     PAIR_PLANE,
     PHASE_BISECT,
     PHASE_END,
@@ -106,9 +107,10 @@ def eval_node(i, model, ws):
         kind = pairs.kind[p]
         if kind == PAIR_PLANE:
             return COLLIDES  # the lowest vertex is below the (padded) floor: exact
-        if kind == PAIR_BOX and vertex_inside(i, p, model, ws):
+        if (kind == PAIR_BOX or kind == PAIR_GROUP) and vertex_inside(i, p, model, ws):
             return COLLIDES
-        stats[STAT_UNDECIDED_BOX + kind] += 1  # one counter per pair kind
+        # one counter per pair kind; a group of boxes counts as a box
+        stats[STAT_UNDECIDED_BOX + (PAIR_BOX if kind == PAIR_GROUP else kind)] += 1
         state[ST_NODE] = i
         state[ST_PAIR] = p
         return UNDECIDED

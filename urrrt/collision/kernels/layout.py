@@ -12,9 +12,9 @@ per call (11 us instead of 5): numba's dispatcher fingerprints a NamedTuple argu
 its field names, a plain tuple only by its items' types.
 
 Shapes: J joints, G robot geometries, S spheres (outer and covering), O rounded boxes,
-L horizontal planes, P collision pairs, V hull vertices, E hull edges (each direction
-once), N surface points, H voxel groups of surface points, M bisection nodes.  Lengths
-are m, angles rad.
+L horizontal planes, C obstacle groups with K members in all, P collision pairs, V hull
+vertices, E hull edges (each direction once), N surface points, H voxel groups of surface
+points, M bisection nodes.  Lengths are m, angles rad.
 """
 
 from __future__ import annotations
@@ -58,6 +58,9 @@ PAIR_BOX = 0
 PAIR_PLANE = 1
 #: Robot geometry ``a`` against robot geometry ``b``.
 PAIR_SELF = 2
+#: Robot geometry ``a`` against every member of obstacle group ``b``
+#: (:mod:`urrrt.collision.kernels.groups`).
+PAIR_GROUP = 3
 
 # ------------------------------------------- slots of Workspace.state (int64)
 #: Which end node is still to be bounded: PHASE_START, PHASE_END, or PHASE_BISECT.
@@ -150,6 +153,11 @@ class ObstaclePack(NamedTuple):
         box_exact: (O,) bool, the rounded box *is* the obstacle (box, sphere, capsule),
             so a surface point inside it is an exact collision.
         plane_z: (L,) m, each floor is the solid half-space z <= plane_z.
+        group_box: (C,) int64 rounded box (not exact, no rounding) of each obstacle
+            group, containing every member's rounded box.
+        member_start: (C,) int64 first member of each group in ``members``.
+        member_count: (C,) int64 number of its members.
+        members: (K,) int64 rounded box of each member, group after group.
     """
 
     box_c: np.ndarray
@@ -158,15 +166,19 @@ class ObstaclePack(NamedTuple):
     box_round: np.ndarray
     box_exact: np.ndarray
     plane_z: np.ndarray
+    group_box: np.ndarray
+    member_start: np.ndarray
+    member_count: np.ndarray
+    members: np.ndarray
 
 
 class PairPack(NamedTuple):
     """The collision pairs, in the order of the scene's ``collisionPairs``.
 
     Attributes:
-        kind: (P,) int64 PAIR_BOX, PAIR_PLANE or PAIR_SELF.
+        kind: (P,) int64 PAIR_BOX, PAIR_PLANE, PAIR_SELF or PAIR_GROUP.
         a: (P,) int64 robot geometry.
-        b: (P,) int64 rounded box or plane index (by kind), or the other geometry.
+        b: (P,) int64 rounded box, plane or group index (by kind), or the other geometry.
         padding: (P,) m, subtracted from the distance (0 for self pairs).
         weight: (P, J) m/rad, W[p]: no point of the pair moves relative to the other
             side by more than ``weight[p] . |dq|``.
