@@ -102,20 +102,35 @@ def member_bound(i, a, m, pad, model, ws, target, coarse_clearance):
 @numba.njit(**JIT_INLINE)
 def group_hull_bound(i, p, model, ws, target, coarse_clearance):
     """Lower bound (m) of (distance - padding) of group pair p at node i: the minimum of
-    its members' bounds, each tightened with the hull bound until it reaches ``target``
-    (a member already above the minimum found is not tightened further)."""
+    its members' bounds.
+
+    Branch and bound: the members are visited by increasing sphere bound and each is
+    tightened with the hull bound (up to ``target``); once the next member's sphere
+    bound is no smaller than the minimum found (or ``target``), it and all later members
+    cannot lower the minimum below that value, so they are not tightened.
+    """
     pairs, obstacles = model.pairs, model.obstacles
     a = pairs.a[p]
     b = pairs.b[p]
     pad = pairs.padding[p]
-    best = 1e300
     first = obstacles.member_start[b]
-    for k in range(first, first + obstacles.member_count[b]):
-        m = obstacles.members[k]
+    n = obstacles.member_count[b]
+    sb = np.empty(n)
+    ss = np.empty(n, dtype=np.int64)
+    cw = ws.sphere_w[i]
+    for k in range(n):
+        d, s = member_sphere_bound(cw, a, obstacles.members[first + k], model.robot, obstacles,
+                                   coarse_clearance, 1e300)
+        sb[k] = d - pad
+        ss[k] = s
+    order = np.argsort(sb)
+    best = 1e300
+    for k in order:
         need = min(target, best)
-        d = member_bound(i, a, m, pad, model, ws, need, coarse_clearance)
-        if d < best:
-            best = d
+        if sb[k] >= need:
+            return min(best, sb[k])  # this and the later members are no lower
+        d = member_hull_bound(i, a, obstacles.members[first + k], pad, ss[k], model, ws, need)
+        best = min(best, max(d, sb[k]))
     return best
 
 
