@@ -1,8 +1,9 @@
 """How planning scales with the obstacle count: table problems with 10, 100, 1000 more boxes.
 
 Each table problem keeps its start, goal and obstacles and gets ``n`` small boxes (2 to 5
-cm) resting on its table top, seeded.  Boxes that touch the arm (padded) at the start or
-the goal are dropped, so the same start/goal pairs stay valid, and the scene with ``n``
+cm) resting on its table top, seeded.  Boxes closer than ``END_CLEARANCE`` beyond the
+padding to the arm at the start or the goal are dropped, so the same start/goal pairs stay
+valid with room to leave and reach them, and the scene with ``n``
 boxes holds the first ``n`` of one list: each count adds boxes to the one before.  Per
 count, the table reports the median time to build the scene (the Scene and its motion
 checker, the robot's own packs already cached), the median time of planning plus
@@ -34,6 +35,9 @@ TABLE_TOP = -0.03
 #: Half side of the square of the table top the boxes are put on, m, and the radius
 #: around the robot's base kept clear.
 TABLE_HALF, BASE_CLEAR = 0.75, 0.15
+#: Least clearance (m, beyond the padding) of every added box from the arm at the start
+#: and the goal: the problems keep room to leave and reach them.
+END_CLEARANCE = 0.05
 
 
 @dataclass(frozen=True)
@@ -57,8 +61,9 @@ class ScalingRow:
 
 def table_boxes(problem: Problem, robot: Robot, n: int, padding: float,
                 rng: np.random.Generator) -> tuple[Box, ...]:
-    """``n`` boxes on the table top, none touching the arm at the problem's start or goal
-    (with ``padding`` m); the first ``k`` of them are the boxes of any smaller count k."""
+    """``n`` boxes on the table top, each at least ``padding + END_CLEARANCE`` m from the
+    arm at the problem's start and goal; the first ``k`` of them are the boxes of any
+    smaller count k."""
     out: list[Box] = []
     chunk, made = max(64, n // 4), 0
     while len(out) < n:
@@ -74,7 +79,7 @@ def table_boxes(problem: Problem, robot: Robot, n: int, padding: float,
             for k, ((x, y), s, w) in enumerate(zip(xy[keep], size[keep], yaw[keep], strict=True))
         ]
         made += len(cand)
-        probe = Scene(robot, tuple(cand), padding)
+        probe = Scene(robot, tuple(cand), padding + END_CLEARANCE)
         hit = {c.second for q in (problem.start, problem.goal) for c in probe.contacts(q)}
         out += [b for b in cand if b.name not in hit]
     return tuple(out[:n])

@@ -118,9 +118,9 @@ def group_hull_bound(i, p, model, ws, target, coarse_clearance):
     sb = np.empty(n)
     ss = np.empty(n, dtype=np.int64)
     cw = ws.sphere_w[i]
-    for k in range(n):
+    for k in range(n):  # a member whose outer sphere clears the target needs no more
         d, s = member_sphere_bound(cw, a, obstacles.members[first + k], model.robot, obstacles,
-                                   coarse_clearance, 1e300)
+                                   coarse_clearance, target + pad)
         sb[k] = d - pad
         ss[k] = s
     order = np.argsort(sb)
