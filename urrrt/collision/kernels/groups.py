@@ -24,6 +24,10 @@ from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, to_worl
 from urrrt.collision.kernels.gjk import GJK_TOL, gjk_lower_bound
 from urrrt.collision.kernels.layout import JIT, JIT_INLINE, PAIR_BOX, unpack_args
 
+#: Members of a near group keep their outer-sphere bound above this fraction of the
+#: caller's coarse clearance: the group's hull bound tightens the near ones when needed.
+GROUP_COARSE = 0.4
+
 
 @numba.njit(**JIT_INLINE)
 def member_sphere_bound(cw, a, m, robot, obstacles, coarse_clearance, below):
@@ -64,7 +68,7 @@ def group_sphere_bound(cw, a, b, robot, obstacles, coarse_clearance):
     first = obstacles.member_start[b]
     for k in range(first, first + obstacles.member_count[b]):
         d, s = member_sphere_bound(cw, a, obstacles.members[k], robot, obstacles,
-                                   coarse_clearance, best)
+                                   GROUP_COARSE * coarse_clearance, best)
         if d < best:
             best = d
             bs = s
