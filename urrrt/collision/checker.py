@@ -142,7 +142,8 @@ class MotionChecker:
 
     # ----------------------------------------------------------------- bounds
     def sphere_bounds(self, q: np.ndarray) -> np.ndarray:
-        """Sphere lower bounds (P,) m of (distance - padding) per collision pair at q (6,) rad."""
+        """Sphere lower bounds (P,) m of (distance - padding) per kernel pair at q (6,) rad
+        (kernel pair k is collision pair ``coal_pair[k]``, or a group when that is -1)."""
         self.stats.configs += 1
         return kn.sphere_bounds_at(np.ascontiguousarray(q, dtype=float), self._args)
 

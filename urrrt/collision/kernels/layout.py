@@ -173,7 +173,8 @@ class ObstaclePack(NamedTuple):
 
 
 class PairPack(NamedTuple):
-    """The collision pairs, in the order of the scene's ``collisionPairs``.
+    """The collision pairs: those with no obstacle group in the order of the scene's
+    ``collisionPairs``, then one PAIR_GROUP pair per robot geometry and obstacle group.
 
     Attributes:
         kind: (P,) int64 PAIR_BOX, PAIR_PLANE, PAIR_SELF or PAIR_GROUP.
