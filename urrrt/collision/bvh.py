@@ -14,6 +14,7 @@ farthest of them.  Lengths are m.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import coal
@@ -139,24 +140,25 @@ def build_tree(tri: np.ndarray, leaf_size: int = LEAF_SIZE) -> MeshTree:
     )
 
 
-def pack_bvh(scene, slots: dict[int, tuple[int, int]]) -> kn.BvhPack:
+def pack_bvh(scene, slots: dict[int, tuple[int, int]],
+             geom_trees: Sequence[MeshTree | None]) -> kn.BvhPack:
     """The mesh trees of ``scene``'s robot geometries and the exact obstacle shapes.
 
     Args:
         slots: per obstacle geometry, (pair kind, index), from
             :func:`urrrt.collision.checker.pack_obstacles`.
+        geom_trees: per robot geometry, its :func:`build_tree` (None: not a mesh), built
+            once per robot (:func:`urrrt.collision.checker.robot_geometry_packs`).
     """
     gm = scene.geom_model
     trees: list[MeshTree] = []
     roots = []
     n_nodes = n_tri = 0
-    for g in range(scene.n_robot_geoms):
-        geo = gm.geometryObjects[g].geometry
-        if not isinstance(geo, coal.BVHModelBase) or geo.num_tris == 0:
+    for own in geom_trees:
+        if own is None or len(own.tri) == 0:
             roots.append(-1)
             continue
-        verts = np.asarray(geo.vertices(), dtype=float)
-        tree = build_tree(verts[mesh_triangles(geo)]).shifted(n_nodes, n_tri)
+        tree = own.shifted(n_nodes, n_tri)
         n_nodes += len(tree.radius)
         n_tri += len(tree.tri)
         roots.append(n_nodes - 1)

@@ -38,6 +38,7 @@ See ``docs/collision.md`` for the derivation and the figures.
 from __future__ import annotations
 
 import logging
+import weakref
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -47,7 +48,9 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
-from urrrt.collision.bvh import mesh_triangles, pack_bvh
+from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
+from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
+from urrrt.collision.kernels.certify import EVAL_TARGET
 from urrrt.errors import SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
@@ -112,11 +115,16 @@ class MotionChecker:
             robot=robot,
             obstacles=obstacles,
             pairs=pack_pairs(scene, slots, self.lever),
-            hulls=pack_hulls(scene, hull_model(scene)),
+            hulls=pack_hulls(scene),
             surface=pack_surface(scene),
-            bvh=pack_bvh(scene, slots),
+            bvh=pack_bvh(scene, slots, [gp.tree for gp in robot_geometry_packs(scene)]),
         )
         self.n_pairs = len(self.model.pairs.kind)
+        #: (P,) int64 collision pair of each kernel pair, -1 for an obstacle group's pair
+        self.coal_pair = coal_pairs(scene, slots)
+        #: (O,) int64 obstacle geometry of each rounded box (they are packed in geometry order)
+        self._box_geom = np.array([gi for gi, (kind, _) in sorted(slots.items())
+                                   if kind != kn.PAIR_PLANE], dtype=np.int64)
         self._work = kn.make_workspace(self.model, self.max_nodes)
         # both as the kernels' entry points take them (kernels.layout.pack_args)
         self._args = kn.pack_args(self.model, self._work)
@@ -139,7 +147,8 @@ class MotionChecker:
 
     # ----------------------------------------------------------------- bounds
     def sphere_bounds(self, q: np.ndarray) -> np.ndarray:
-        """Sphere lower bounds (P,) m of (distance - padding) per collision pair at q (6,) rad."""
+        """Sphere lower bounds (P,) m of (distance - padding) per kernel pair at q (6,) rad
+        (kernel pair k is collision pair ``coal_pair[k]``, or a group when that is -1)."""
         self.stats.configs += 1
         return kn.sphere_bounds_at(np.ascontiguousarray(q, dtype=float), self._args)
 
@@ -201,16 +210,41 @@ class MotionChecker:
         gm, gd = self.scene.geom_model, self._gd
         self.stats.coal_fallbacks += 1
         pin.updateGeometryPlacements(self.scene.robot.model, self._data, gm, gd, ws.q[node])
-        self.stats.exact_collisions += 1
-        if pin.computeCollision(gm, gd, k):
-            return False
-        self.stats.exact_distances += 1
-        d = pin.computeDistance(gm, gd, k).min_distance - self.model.pairs.padding[k]
+        if self.coal_pair[k] < 0:
+            d = self._group_distance(node, k)
+        else:
+            self.stats.exact_collisions += 1
+            if pin.computeCollision(gm, gd, int(self.coal_pair[k])):
+                return False
+            self.stats.exact_distances += 1
+            d = pin.computeDistance(gm, gd, int(self.coal_pair[k])).min_distance
+            d -= self.model.pairs.padding[k]
         if not d > 0.0:  # no contact reported but no clearance either: be conservative
             return False
         ws.exact[node, k] = True
         ws.exact_value[node, k] = d
         return True
+
+    def _group_distance(self, node: int, k: int) -> float:
+        """A lower bound (m) of (distance - padding) of group pair k at ``node``, whose
+        geometry placements are set: coal's exact distance for the members the kernel
+        bounds cannot separate, those bounds for the others; -inf when a member collides.
+        """
+        pairs, obstacles = self.model.pairs, self.model.obstacles
+        a, group = int(pairs.a[k]), int(pairs.b[k])
+        first = int(obstacles.member_start[group])
+        members = obstacles.members[first:first + int(obstacles.member_count[group])]
+        bounds = np.empty(len(members))
+        kn.group_member_bounds(node, k, self._args, EVAL_TARGET, COARSE_CLEARANCE, bounds)
+        gm, gd = self.scene.geom_model, self._gd
+        for n in np.flatnonzero(bounds <= 0.0):
+            kc = gm.findCollisionPair(pin.CollisionPair(a, int(self._box_geom[members[n]])))
+            self.stats.exact_collisions += 1
+            if pin.computeCollision(gm, gd, kc):
+                return -np.inf
+            self.stats.exact_distances += 1
+            bounds[n] = pin.computeDistance(gm, gd, kc).min_distance - pairs.padding[k]
+        return float(bounds.min())
 
     @property
     def kernel_args(self) -> tuple:
@@ -249,9 +283,10 @@ def pack_robot(scene) -> kn.RobotPack:
     g_joint, g_R, g_t, s_c, s_r = [], [], [], [], []
     s_geom: list[int] = []
     g_start, g_count, g_outer, g_outer_r = [], [], [], []
+    packs = robot_geometry_packs(scene)
     for g in range(scene.n_robot_geoms):
         obj = gm.geometryObjects[g]
-        centers, radii = _geometry_spheres(obj.geometry)
+        centers, radii = packs[g].sphere_c, packs[g].sphere_r
         g_joint.append(obj.parentJoint)
         g_R.append(obj.placement.rotation)
         g_t.append(obj.placement.translation)
@@ -300,10 +335,11 @@ def lever_arms(scene) -> np.ndarray:
     model, gm = scene.robot.model, scene.geom_model
     link_len = np.linalg.norm(_joint_offsets(model), axis=1)  # |joint i from joint i-1|
     lever = np.zeros((scene.n_robot_geoms, model.njoints - 1))
+    packs = robot_geometry_packs(scene)
     for g in range(scene.n_robot_geoms):
         obj = gm.geometryObjects[g]
         jg = obj.parentJoint
-        radius = float(np.linalg.norm(obj.placement.translation)) + _geometry_radius(obj.geometry)
+        radius = float(np.linalg.norm(obj.placement.translation)) + packs[g].radius
         for j in range(1, jg + 1):  # joints 1..jg move geometry g
             lever[g, j - 1] = link_len[j:jg].sum() + radius
     return lever
@@ -312,8 +348,12 @@ def lever_arms(scene) -> np.ndarray:
 def pack_obstacles(scene) -> tuple[kn.ObstaclePack, dict[int, tuple[int, int]]]:
     """The static obstacles of ``scene`` as rounded boxes that contain them, and floors.
 
+    With :data:`GROUP_MIN_OBSTACLES` or more box-like obstacles that every moving robot
+    geometry is checked against, those are also grouped (:func:`obstacle_groups`): their
+    pairs become one ``PAIR_GROUP`` pair per geometry and group.
+
     Returns the pack and, per obstacle geometry index, (pair kind, index in the pack):
-    (PAIR_BOX, rounded box) or (PAIR_PLANE, plane).
+    (PAIR_BOX, rounded box), (PAIR_PLANE, plane) or (PAIR_GROUP, group).
 
     Raises:
         SceneError: a half-space that is not a horizontal floor, or an obstacle geometry
@@ -342,34 +382,115 @@ def pack_obstacles(scene) -> tuple[kn.ObstaclePack, dict[int, tuple[int, int]]]:
             o_round.append(rb.rounding)
             o_exact.append(rb.exact)
     z3 = np.zeros((0, 3))
+    box_c = np.array(o_c).reshape(-1, 3)
+    box_R = np.array(o_R).reshape(-1, 3, 3)
+    box_half = np.array(o_half).reshape(-1, 3)
+    box_round = np.array(o_round, dtype=float)
+    box_exact = np.array(o_exact, dtype=np.bool_)
+    groupable = _fully_paired_boxes(scene, slots)
+    groups: list[np.ndarray] = []
+    if len(groupable) >= GROUP_MIN_OBSTACLES:
+        boxes = np.array([slots[gi][1] for gi in groupable], dtype=np.int64)
+        half_world = np.einsum("nij,nj->ni", np.abs(box_R[boxes]), box_half[boxes])
+        half_world += box_round[boxes, None]
+        local = obstacle_groups(box_c[boxes], half_world)
+        groups = [boxes[g] for g in local]
+        lo_w, hi_w = box_c[boxes] - half_world, box_c[boxes] + half_world
+        lo_g = np.array([lo_w[g].min(axis=0) for g in local])
+        hi_g = np.array([hi_w[g].max(axis=0) for g in local])
+        g_c, g_half = 0.5 * (lo_g + hi_g), 0.5 * (hi_g - lo_g)
+        group_of = {int(b): k for k, members in enumerate(groups) for b in members}
+        for gi in groupable:
+            slots[gi] = (kn.PAIR_GROUP, group_of[slots[gi][1]])
+        n_box = len(box_c)
+        box_c = np.concatenate([box_c, g_c])
+        box_R = np.concatenate([box_R, np.repeat(np.eye(3)[None], len(groups), axis=0)])
+        box_half = np.concatenate([box_half, g_half])
+        box_round = np.concatenate([box_round, np.zeros(len(groups))])
+        box_exact = np.concatenate([box_exact, np.zeros(len(groups), dtype=np.bool_)])
+        group_box = np.arange(n_box, n_box + len(groups), dtype=np.int64)
+    else:
+        group_box = np.zeros(0, dtype=np.int64)
+    counts = np.array([len(m) for m in groups], dtype=np.int64)
     pack = kn.ObstaclePack(
-        box_c=np.array(o_c) if o_c else z3,
-        box_R=np.array(o_R) if o_R else np.zeros((0, 3, 3)),
-        box_half=np.array(o_half) if o_half else z3,
-        box_round=np.array(o_round) if o_round else np.zeros(0),
-        box_exact=np.array(o_exact, dtype=np.bool_) if o_exact else np.zeros(0, dtype=np.bool_),
-        plane_z=np.array(pl_z) if pl_z else np.zeros(0),
+        box_c=box_c if len(box_c) else z3,
+        box_R=box_R,
+        box_half=box_half if len(box_half) else z3,
+        box_round=box_round,
+        box_exact=box_exact,
+        plane_z=np.array(pl_z, dtype=float),
+        group_box=group_box,
+        member_start=(np.cumsum(counts) - counts).astype(np.int64),
+        member_count=counts,
+        members=np.concatenate(groups).astype(np.int64) if groups else np.zeros(0, np.int64),
     )
     return pack, slots
 
 
+#: A scene groups its box-like obstacles (:func:`obstacle_groups`) from this many on.
+GROUP_MIN_OBSTACLES = 48
+
+
+def obstacle_groups(center: np.ndarray, half: np.ndarray) -> list[np.ndarray]:
+    """Spatial groups of n axis-aligned boxes (centres (n, 3) m, half extents (n, 3) m):
+    lists of indices into them, each of at most ``ceil(sqrt(n))`` (8..128) boxes.
+
+    The boxes are split at the median of their centres along the longest side of the
+    group's bounding box, recursively, so a group holds neighbouring boxes.
+    """
+    size = int(np.clip(np.ceil(np.sqrt(len(center))), 8, 128))
+    out, todo = [], [np.arange(len(center))]
+    while todo:
+        idx = todo.pop()
+        if len(idx) <= size:
+            out.append(idx)
+            continue
+        lo = (center[idx] - half[idx]).min(axis=0)
+        hi = (center[idx] + half[idx]).max(axis=0)
+        axis = int(np.argmax(hi - lo))
+        order = idx[np.argsort(center[idx, axis], kind="stable")]
+        mid = len(order) // 2
+        todo += [order[mid:], order[:mid]]
+    return out
+
+
+def _fully_paired_boxes(scene, slots: dict[int, tuple[int, int]]) -> list[int]:
+    """The rounded-box obstacle geometries that have a pair with every moving robot
+    geometry (none of their pairs is an allowed contact), in geometry order."""
+    gm, nr = scene.geom_model, scene.n_robot_geoms
+    n_moving = sum(gm.geometryObjects[g].parentJoint != 0 for g in range(nr))
+    n_pairs: dict[int, int] = {}
+    for pair in gm.collisionPairs:
+        if pair.second >= nr:
+            n_pairs[pair.second] = n_pairs.get(pair.second, 0) + 1
+    return [gi for gi, (kind, _) in slots.items()
+            if kind == kn.PAIR_BOX and n_pairs.get(gi, 0) == n_moving]
+
+
 def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> kn.PairPack:
-    """The collision pairs of ``scene``, in the order of its ``collisionPairs``.
+    """The collision pairs of ``scene`` for the kernels.
 
     Args:
         slots: per obstacle geometry, (pair kind, index), from :func:`pack_obstacles`.
         lever: (G, J) m/rad lever arms from :func:`lever_arms`.
 
+    The pairs with obstacles outside groups keep the order of the scene's
+    ``collisionPairs`` (pair k is collision pair :func:`coal_pairs` [k]); one
+    ``PAIR_GROUP`` pair per moving geometry and obstacle group follows them.
     A robot-obstacle pair's weight row is its geometry's lever row; a self pair's is
     the deeper geometry's row with the joints shared by both set to zero, because they
     do not change the two geometries' relative pose.
     """
     gm, nr = scene.geom_model, scene.n_robot_geoms
     p_kind, p_a, p_b, p_pad, W, p_hi = [], [], [], [], [], []
+    grouped: dict[tuple[int, int], None] = {}
     for pair in gm.collisionPairs:
         a, b = pair.first, pair.second
         if b >= nr:
             kind, slot = slots[b]
+            if kind == kn.PAIR_GROUP:
+                grouped[(a, slot)] = None
+                continue
             p_kind.append(kind)
             p_a.append(a)
             p_b.append(slot)
@@ -387,15 +508,33 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
             p_pad.append(0.0)
             W.append(w)
             p_hi.append(hi_g)
+    for a, group in grouped:
+        p_kind.append(kn.PAIR_GROUP)
+        p_a.append(a)
+        p_b.append(group)
+        p_pad.append(scene.padding)
+        W.append(lever[a])
+        p_hi.append(a)
     i64 = np.int64
     return kn.PairPack(
         kind=np.array(p_kind, dtype=i64),
         a=np.array(p_a, dtype=i64),
         b=np.array(p_b, dtype=i64),
         padding=np.array(p_pad),
-        weight=np.array(W),
+        weight=np.array(W).reshape(-1, lever.shape[1]),
         moving=np.array(p_hi, dtype=i64),
     )
+
+
+def coal_pairs(scene, slots: dict[int, tuple[int, int]]) -> np.ndarray:
+    """(P,) int64: the collision pair of each kernel pair of :func:`pack_pairs`, -1 for a
+    group pair (each member has its own collision pair)."""
+    nr = scene.n_robot_geoms
+    direct = [k for k, pair in enumerate(scene.geom_model.collisionPairs)
+              if pair.second < nr or slots[pair.second][0] != kn.PAIR_GROUP]
+    n_group = len({(pair.first, slots[pair.second][1]) for pair in scene.geom_model.collisionPairs
+                   if pair.second >= nr and slots[pair.second][0] == kn.PAIR_GROUP})
+    return np.array(direct + [-1] * n_group, dtype=np.int64)
 
 
 def hull_model(scene) -> pin.GeometryModel:
@@ -414,24 +553,36 @@ def hull_model(scene) -> pin.GeometryModel:
     return gh
 
 
-def pack_hulls(scene, hulls: pin.GeometryModel) -> kn.HullPack:
+def pack_hulls(scene, hulls: pin.GeometryModel | None = None) -> kn.HullPack:
     """The hull vertices of the robot geometries and their vertex graphs.
 
     Args:
-        hulls: :func:`hull_model` of ``scene``.  A robot mesh contributes its hull's
-            extreme points, a primitive the corners of its bounding box (whose hull
-            contains it).
+        hulls: :func:`hull_model` of ``scene``, or None for the hulls cached with the
+            robot (:func:`robot_geometry_packs`; the same vertices).  A robot mesh
+            contributes its hull's extreme points, a primitive the corners of its
+            bounding box (whose hull contains it).
     """
-    points = []
-    for g in range(scene.n_robot_geoms):
-        if isinstance(scene.geom_model.geometryObjects[g].geometry, coal.BVHModelBase):
-            convex = hulls.geometryObjects[g].geometry
-            points.append(np.asarray(convex.points(), dtype=float))
-        else:
-            points.append(_primitive_corners(scene.geom_model.geometryObjects[g].geometry))
-    points = [_extreme_points(h) for h in points]
+    if hulls is None:
+        points = [gp.hull for gp in robot_geometry_packs(scene)]
+        graphs = [(gp.hull_ptr, gp.hull_idx) for gp in robot_geometry_packs(scene)]
+    else:
+        points = []
+        for g in range(scene.n_robot_geoms):
+            geo = scene.geom_model.geometryObjects[g].geometry
+            if isinstance(geo, coal.BVHModelBase):
+                convex = hulls.geometryObjects[g].geometry
+                points.append(_extreme_points(np.asarray(convex.points(), dtype=float)))
+            else:
+                points.append(_extreme_points(_primitive_corners(geo)))
+        graphs = [_hull_graph(h) for h in points]
     v, start, count = _pack(points)
-    nb_ptr, nb_idx = _hull_graph(points, start)
+    ptr = [np.zeros(1, dtype=np.int64)]
+    idx = []
+    for (g_ptr, g_idx), s0 in zip(graphs, start, strict=True):
+        ptr.append(g_ptr[1:] + (ptr[-1][-1]))
+        idx.append(g_idx + s0)
+    nb_ptr = np.concatenate(ptr).astype(np.int64)
+    nb_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, dtype=np.int64)
     return kn.HullPack(v=v, geom_start=start, geom_count=count, nb_ptr=nb_ptr, nb_idx=nb_idx)
 
 
@@ -443,43 +594,116 @@ def pack_surface(scene) -> kn.SurfacePack:
     box its corners; other primitives get none (coal decides them).  Each voxel
     (``SURFACE_VOXEL``) of points is a group with an enclosing sphere.
     """
-    blocks = []
-    for g in range(scene.n_robot_geoms):
-        geo = scene.geom_model.geometryObjects[g].geometry
-        if isinstance(geo, coal.BVHModelBase):
-            pts = _surface_samples(geo, SURFACE_SPACING)
-        elif isinstance(geo, coal.Box):
-            pts = _primitive_corners(geo)
-        else:
-            pts = np.zeros((0, 3))
-        blocks.append(_voxel_sort(pts, SURFACE_VOXEL))
-    v, starts, _ = _pack(blocks)
-    gr, gs, gn, first, count = [], [], [], [], []
-    gc: list[np.ndarray] = []
-    for pts, s0 in zip(blocks, starts, strict=True):
-        first.append(len(gc))
-        if len(pts):
-            keys = np.floor(pts / SURFACE_VOXEL).astype(np.int64)
-            change = np.flatnonzero(np.any(np.diff(keys, axis=0) != 0, axis=1)) + 1
-            bounds = np.concatenate([[0], change, [len(pts)]])
-            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-                chunk = pts[a:b]
-                c = 0.5 * (chunk.min(axis=0) + chunk.max(axis=0))
-                gc.append(c)
-                gr.append(float(np.linalg.norm(chunk - c, axis=1).max()) + 1e-9)
-                gs.append(int(s0) + int(a))
-                gn.append(int(b - a))
-        count.append(len(gc) - first[-1])
+    packs = robot_geometry_packs(scene)
+    v, starts, _ = _pack([gp.surface for gp in packs])
+    n_groups = np.array([len(gp.group_r) for gp in packs], dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(n_groups)[:-1]]).astype(np.int64)
     i64 = np.int64
     return kn.SurfacePack(
         v=v,
-        group_c=np.array(gc, dtype=float).reshape(-1, 3),
-        group_r=np.array(gr, dtype=float),
-        group_start=np.array(gs, dtype=i64),
-        group_count=np.array(gn, dtype=i64),
-        geom_group_start=np.array(first, dtype=i64),
-        geom_group_count=np.array(count, dtype=i64),
+        group_c=np.concatenate([gp.group_c for gp in packs]).reshape(-1, 3),
+        group_r=np.concatenate([gp.group_r for gp in packs]),
+        group_start=np.concatenate(
+            [gp.group_start + s0 for gp, s0 in zip(packs, starts, strict=True)]).astype(i64),
+        group_count=np.concatenate([gp.group_count for gp in packs]).astype(i64),
+        geom_group_start=first,
+        geom_group_count=n_groups,
     )
+
+
+class GeometryPack(NamedTuple):
+    """What the kernels need of one robot collision geometry, in its own frame (m).
+
+    It depends on the geometry alone, so it is built once per robot geometry and shared
+    by every scene of that robot (:func:`robot_geometry_packs`).
+
+    Attributes:
+        sphere_c: (K, 3) covering sphere centres; sphere_r: (K,) their radii.
+        radius: largest distance of a point of the geometry from its frame's origin
+            (or a bound of it).
+        hull: (V, 3) extreme points of its convex hull (of the bounding box for a
+            primitive other than a mesh).
+        hull_ptr: (V + 1,) int64, hull_idx: (E,) int64 hull vertex graph (CSR, local).
+        surface: (N, 3) surface points, each voxel's points contiguous.
+        group_c: (H, 3), group_r: (H,) enclosing sphere of each voxel group.
+        group_start: (H,) int64 first point of each group (local); group_count: (H,).
+        tree: the sphere tree over a mesh's triangles (the exact mesh tier), None for a
+            primitive.
+    """
+
+    sphere_c: np.ndarray
+    sphere_r: np.ndarray
+    radius: float
+    hull: np.ndarray
+    hull_ptr: np.ndarray
+    hull_idx: np.ndarray
+    surface: np.ndarray
+    group_c: np.ndarray
+    group_r: np.ndarray
+    group_start: np.ndarray
+    group_count: np.ndarray
+    tree: MeshTree | None = None
+
+
+def geometry_pack(geom) -> GeometryPack:
+    """:class:`GeometryPack` of one coal geometry (a robot mesh, box or other primitive)."""
+    if isinstance(geom, coal.BVHModelBase):
+        verts = np.asarray(geom.vertices(), dtype=float)
+        tris = mesh_triangles(geom)
+        centers, radii = _covering_spheres(verts, tris, SPHERE_SPACING)
+        radius = float(np.linalg.norm(verts, axis=1).max())
+        hull_geo = geom.clone()
+        hull_geo.buildConvexHull(True, "Qt")
+        hull = _extreme_points(np.asarray(hull_geo.convex.points(), dtype=float))
+        surface = _surface_samples(verts, tris, SURFACE_SPACING)
+        tree = build_tree(verts[tris]) if len(tris) else None
+    else:
+        tree = None
+        centers, radii = _geometry_spheres(geom)
+        radius = _geometry_radius(geom)
+        hull = _extreme_points(_primitive_corners(geom))
+        surface = _primitive_corners(geom) if isinstance(geom, coal.Box) else np.zeros((0, 3))
+    surface = _voxel_sort(surface, SURFACE_VOXEL)
+    ptr, idx = _hull_graph(hull)
+    gc, gr, gs, gn = _voxel_groups(surface, SURFACE_VOXEL)
+    return GeometryPack(centers, radii, radius, hull, ptr, idx, surface, gc, gr, gs, gn, tree)
+
+
+#: GeometryPacks of each robot's own collision geometries, built on first use and kept
+#: while the Robot lives (a Robot is read-only, so they never go stale).
+_ROBOT_PACKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def robot_geometry_packs(scene) -> list[GeometryPack]:
+    """The :class:`GeometryPack` of every robot geometry of ``scene``, in geometry order.
+
+    The robot's own URDF geometries are built once per :class:`Robot` and shared by all
+    its scenes; the tool and attached parts (a few primitives) are built per scene.
+    """
+    robot = scene.robot
+    own = _ROBOT_PACKS.get(robot)
+    if own is None:
+        own = tuple(geometry_pack(obj.geometry) for obj in robot.collision_model.geometryObjects)
+        _ROBOT_PACKS[robot] = own
+    objs = scene.geom_model.geometryObjects
+    return list(own[: scene.n_robot_geoms]) + [
+        geometry_pack(objs[g].geometry) for g in range(len(own), scene.n_robot_geoms)
+    ]
+
+
+def _voxel_groups(pts: np.ndarray, voxel: float):
+    """The voxel groups of (n, 3) voxel-sorted points: centres (H, 3), radii (H,) of
+    their enclosing spheres, first points (H,) and counts (H,)."""
+    if len(pts) == 0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    keys = np.floor(pts / voxel).astype(np.int64)
+    change = np.flatnonzero(np.any(np.diff(keys, axis=0) != 0, axis=1)) + 1
+    first = np.concatenate([[0], change]).astype(np.int64)
+    count = np.diff(np.concatenate([first, [len(pts)]])).astype(np.int64)
+    c = 0.5 * (np.minimum.reduceat(pts, first, axis=0) + np.maximum.reduceat(pts, first, axis=0))
+    d = np.linalg.norm(pts - np.repeat(c, count, axis=0), axis=1)
+    r = np.maximum.reduceat(d, first) + 1e-9
+    return c, r, first, count
 
 
 def _exact_geometry_data(scene) -> pin.GeometryData:
@@ -543,20 +767,15 @@ def _box_spheres(half: np.ndarray, spacing: float):
 
 
 def _geometry_spheres(geom) -> tuple[np.ndarray, np.ndarray]:
-    """Covering spheres of a coal geometry in its own frame: centres (K, 3) m, radii (K,) m."""
-    if isinstance(geom, coal.BVHModelBase):
-        verts = np.asarray(geom.vertices(), dtype=float)
-        return _covering_spheres(verts, mesh_triangles(geom), SPHERE_SPACING)
+    """Covering spheres of a coal primitive in its own frame: centres (K, 3) m, radii (K,) m."""
     if isinstance(geom, coal.Sphere):
         return np.zeros((1, 3)), np.array([geom.radius])
     return _box_spheres(_primitive_half(geom), SPHERE_SPACING)
 
 
 def _geometry_radius(geom) -> float:
-    """Largest distance (m) of a point of a coal geometry from its frame's origin, or a
+    """Largest distance (m) of a point of a coal primitive from its frame's origin, or a
     bound of it (the bounding box corner of a primitive other than a sphere)."""
-    if isinstance(geom, coal.BVHModelBase):
-        return float(np.linalg.norm(np.asarray(geom.vertices(), dtype=float), axis=1).max())
     if isinstance(geom, coal.Sphere):
         return float(geom.radius)
     return float(np.linalg.norm(_primitive_half(geom)))
@@ -619,13 +838,14 @@ def _primitive_corners(geom) -> np.ndarray:
     return signs * _primitive_half(geom)
 
 
-def _surface_samples(bvh, spacing: float) -> np.ndarray:
-    """Points on the triangles of a coal BVH mesh, at most ``spacing`` m apart (M, 3).
+def _surface_samples(verts: np.ndarray, tris: np.ndarray, spacing: float) -> np.ndarray:
+    """Points on the triangles of a mesh, at most ``spacing`` m apart (M, 3).
+
+    Args:
+        verts: (V, 3) m.  tris: (T, 3) vertex indices.
 
     Every point lies on the surface, so one inside a solid obstacle proves contact.
     """
-    verts = np.asarray(bvh.vertices(), dtype=float)
-    tris = mesh_triangles(bvh)
     out = [verts]
     a, b, c = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
     longest = np.max(
@@ -653,22 +873,18 @@ def _extreme_points(points: np.ndarray) -> np.ndarray:
     return points[np.sort(ConvexHull(points).vertices)]
 
 
-def _hull_graph(hulls: list[np.ndarray], starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex adjacency of each convex hull (CSR over the packed vertex indices).
+def _hull_graph(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex adjacency of the convex hull of (V, 3) extreme points, as CSR over their
+    indices: ptr (V + 1,) int64, idx (E,) int64, each vertex's neighbours sorted.
 
-    Used by the kernels' hill-climbing support function.  Returns (ptr (V+1,), idx).
+    Used by the kernels' hill-climbing support function.
     """
-    neighbours: list[set[int]] = []
-    for h, s0 in zip(hulls, starts, strict=True):
-        adj: list[set[int]] = [set() for _ in range(len(h))]
-        for tri in ConvexHull(h).simplices:
-            for i in tri:
-                adj[i].update(int(j) for j in tri if j != i)
-        neighbours += [{int(s0) + j for j in a} for a in adj]
-    ptr = np.zeros(len(neighbours) + 1, dtype=np.int64)
-    ptr[1:] = np.cumsum([len(a) for a in neighbours])
-    idx = np.array([j for a in neighbours for j in sorted(a)], dtype=np.int64)
-    return ptr, idx
+    tri = ConvexHull(hull).simplices
+    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by (from, to)
+    ptr = np.zeros(len(hull) + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum(np.bincount(edges[:, 0], minlength=len(hull)))
+    return ptr, edges[:, 1].astype(np.int64)
 
 
 def _voxel_sort(points: np.ndarray, voxel: float) -> np.ndarray:

@@ -15,6 +15,8 @@ Modules, by job:
   "surface point inside an obstacle" verdict;
 * :mod:`~urrrt.collision.kernels.bvh`: the exact mesh tier (a mesh's triangle tree
   against one obstacle);
+* :mod:`~urrrt.collision.kernels.groups`: the broad phase, a robot geometry against a
+  group of many obstacles;
 * :mod:`~urrrt.collision.kernels.certify`: the entry points :func:`certify_motion`,
   :func:`check_config`, :func:`sphere_bounds_at`;
 * :mod:`~urrrt.collision.kernels.search`: RRT-Connect's search loop on
@@ -30,12 +32,14 @@ from pathlib import Path
 
 from urrrt.collision.kernels.cache import drop_stale, is_cached
 from urrrt.collision.kernels.certify import certify_motion, check_config, sphere_bounds_at
+from urrrt.collision.kernels.groups import group_member_bounds
 from urrrt.collision.kernels.layout import (
     COLLIDES,
     FREE,
     N_STATE,
     N_STATS,
     PAIR_BOX,
+    PAIR_GROUP,
     PAIR_PLANE,
     PAIR_SELF,
     SHAPE_BOUNDED,
@@ -82,6 +86,7 @@ __all__ = [
     "N_STATE",
     "N_STATS",
     "PAIR_BOX",
+    "PAIR_GROUP",
     "PAIR_PLANE",
     "PAIR_SELF",
     "SHAPE_BOUNDED",
@@ -114,6 +119,7 @@ __all__ = [
     "SurfacePack",
     "Workspace",
     "certify_motion",
+    "group_member_bounds",
     "check_config",
     "is_cached",
     "make_workspace",

@@ -12,10 +12,10 @@ per call (11 us instead of 5): numba's dispatcher fingerprints a NamedTuple argu
 its field names, a plain tuple only by its items' types.
 
 Shapes: J joints, G robot geometries, S spheres (outer and covering), O rounded boxes,
-L horizontal planes, P collision pairs, V hull vertices, E hull edges (each direction
-once), N surface points, H voxel groups of surface points, K tree nodes and T triangles
-of the robot meshes, M bisection nodes.  Lengths
-are m, angles rad.
+L horizontal planes, C obstacle groups with K members in all, P collision pairs, V hull
+vertices, E hull edges (each direction once), N surface points, H voxel groups of surface
+points, B tree nodes and T triangles of the robot meshes, M bisection nodes.  Lengths are
+m, angles rad.
 """
 
 from __future__ import annotations
@@ -59,6 +59,9 @@ PAIR_BOX = 0
 PAIR_PLANE = 1
 #: Robot geometry ``a`` against robot geometry ``b``.
 PAIR_SELF = 2
+#: Robot geometry ``a`` against every member of obstacle group ``b``
+#: (:mod:`urrrt.collision.kernels.groups`).
+PAIR_GROUP = 3
 
 # ------------------------------------------- slots of Workspace.state (int64)
 #: Which end node is still to be bounded: PHASE_START, PHASE_END, or PHASE_BISECT.
@@ -182,6 +185,11 @@ class ObstaclePack(NamedTuple):
         box_exact: (O,) bool, the rounded box *is* the obstacle (box, sphere, capsule),
             so a surface point inside it is an exact collision.
         plane_z: (L,) m, each floor is the solid half-space z <= plane_z.
+        group_box: (C,) int64 rounded box (not exact, no rounding) of each obstacle
+            group, containing every member's rounded box.
+        member_start: (C,) int64 first member of each group in ``members``.
+        member_count: (C,) int64 number of its members.
+        members: (K,) int64 rounded box of each member, group after group.
     """
 
     box_c: np.ndarray
@@ -190,15 +198,20 @@ class ObstaclePack(NamedTuple):
     box_round: np.ndarray
     box_exact: np.ndarray
     plane_z: np.ndarray
+    group_box: np.ndarray
+    member_start: np.ndarray
+    member_count: np.ndarray
+    members: np.ndarray
 
 
 class PairPack(NamedTuple):
-    """The collision pairs, in the order of the scene's ``collisionPairs``.
+    """The collision pairs: those with no obstacle group in the order of the scene's
+    ``collisionPairs``, then one PAIR_GROUP pair per robot geometry and obstacle group.
 
     Attributes:
-        kind: (P,) int64 PAIR_BOX, PAIR_PLANE or PAIR_SELF.
+        kind: (P,) int64 PAIR_BOX, PAIR_PLANE, PAIR_SELF or PAIR_GROUP.
         a: (P,) int64 robot geometry.
-        b: (P,) int64 rounded box or plane index (by kind), or the other geometry.
+        b: (P,) int64 rounded box, plane or group index (by kind), or the other geometry.
         padding: (P,) m, subtracted from the distance (0 for self pairs).
         weight: (P, J) m/rad, W[p]: no point of the pair moves relative to the other
             side by more than ``weight[p] . |dq|``.
@@ -263,12 +276,12 @@ class BvhPack(NamedTuple):
     triangles from ``node_start``; an inner node has ``node_count == 0`` and two children.
 
     Attributes:
-        node_c: (K, 3) m, sphere centre in its geometry's frame.
-        node_r: (K,) m, sphere radius.
-        node_left: (K,) int64 first child (-1 for a leaf).
-        node_right: (K,) int64 second child (-1 for a leaf).
-        node_start: (K,) int64 first triangle of a leaf (index into ``tri``).
-        node_count: (K,) int64 number of triangles of a leaf (0 for an inner node).
+        node_c: (B, 3) m, sphere centre in its geometry's frame.
+        node_r: (B,) m, sphere radius.
+        node_left: (B,) int64 first child (-1 for a leaf).
+        node_right: (B,) int64 second child (-1 for a leaf).
+        node_start: (B,) int64 first triangle of a leaf (index into ``tri``).
+        node_count: (B,) int64 number of triangles of a leaf (0 for an inner node).
         tri: (T, 3, 3) m, triangle vertices (triangle, corner, xyz) in the geometry's frame.
         geom_root: (G,) int64 root node of each robot geometry's tree (-1: not a mesh).
         box_shape: (O,) int64 SHAPE_* of each rounded box's obstacle.
