@@ -11,6 +11,7 @@ import pytest
 from independent import build_truth, dense_free
 
 from urrrt.collision import kernels as kn
+from urrrt.collision.bvh import MeshTree
 from urrrt.collision.checker import (
     GROUP_MIN_OBSTACLES,
     geometry_pack,
@@ -71,7 +72,11 @@ def test_cached_robot_packs_equal_freshly_built_ones(robot, many):
     for g, pack in enumerate(cached):
         fresh = geometry_pack(many.geom_model.geometryObjects[g].geometry)
         for a, b in zip(pack, fresh, strict=True):
-            np.testing.assert_array_equal(a, b)
+            if isinstance(a, MeshTree):  # the mesh tier's sphere tree: field by field
+                for name in ("tri", "center", "radius", "left", "right", "start", "count"):
+                    np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            else:
+                np.testing.assert_array_equal(a, b)
     for a, b in zip(pack_hulls(many), pack_hulls(many, hull_model(many)), strict=True):
         np.testing.assert_array_equal(a, b)
 
