@@ -45,7 +45,6 @@ from typing import NamedTuple
 import coal
 import numpy as np
 import pinocchio as pin
-from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
 from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
@@ -870,6 +869,8 @@ def _surface_samples(verts: np.ndarray, tris: np.ndarray, spacing: float) -> np.
 
 def _extreme_points(points: np.ndarray) -> np.ndarray:
     """The vertices (extreme points) of the convex hull of (n, 3) points."""
+    from scipy.spatial import ConvexHull  # ~0.4 s to import: only when a checker is built
+
     return points[np.sort(ConvexHull(points).vertices)]
 
 
@@ -879,6 +880,8 @@ def _hull_graph(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Used by the kernels' hill-climbing support function.
     """
+    from scipy.spatial import ConvexHull  # ~0.4 s to import: only when a checker is built
+
     tri = ConvexHull(hull).simplices
     edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
     edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by (from, to)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize
 
 from urrrt.kinematics.robot import Robot
 
@@ -17,6 +16,10 @@ def arm_reach(robot: Robot) -> tuple[np.ndarray, float]:
     base z axis (the distance to a point on that axis does not depend on q1).  The
     reach is maximised over q2..q5 numerically, starting from the stretched arm.
     """
+    # scipy.optimize takes ~0.15 s to import: imported here, where the reach is computed,
+    # so that importing urrrt (and the CLI) does not pay for it.
+    from scipy.optimize import minimize
+
     points, _ = robot.joint_axes(np.zeros(6))
     shoulder = np.array([0.0, 0.0, points[1][2]])
 

@@ -134,7 +134,6 @@ class Robot:
         collision_model: Pinocchio GeometryModel of the URDF collision geometry (every
             link's, a gripper's included), with self-collision pairs (all pairs on
             different joints minus the SRDF's).
-        visual_model: Pinocchio GeometryModel of the visual meshes.
         joint_names: the 6 actuated joints, in configuration order.
         q_lower, q_upper: (6,) joint position limits, rad (a continuous joint gets
             +-``continuous_limit``).
@@ -154,7 +153,6 @@ class Robot:
     srdf_path: Path | None
     model: pin.Model
     collision_model: pin.GeometryModel
-    visual_model: pin.GeometryModel
     joint_names: tuple[str, ...]
     q_lower: np.ndarray
     q_upper: np.ndarray
@@ -168,6 +166,7 @@ class Robot:
     continuous_joints: tuple[str, ...] = ()
     urdf_xml: str = field(default="", repr=False)
     _data: pin.Data = field(init=False, repr=False)
+    _visual: list[pin.GeometryModel] = field(init=False, repr=False, default_factory=list)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_data", self.model.createData())
@@ -230,7 +229,7 @@ class Robot:
             srdf_path = Path(srdf).expanduser()
             if not srdf_path.is_file():
                 raise RobotLoadError(f"SRDF file {srdf_path} does not exist")
-        model, collision, visual = _build(prepared)
+        model, collision = _build(prepared)
         if not model.existFrame("tool0"):
             _add_tool0(model)
         collision.addAllCollisionPairs()
@@ -256,7 +255,6 @@ class Robot:
             srdf_path=srdf_path,
             model=model,
             collision_model=collision,
-            visual_model=visual,
             joint_names=joint_names,
             q_lower=np.array(model.lowerPositionLimit, dtype=float),
             q_upper=np.array(model.upperPositionLimit, dtype=float),
@@ -270,6 +268,25 @@ class Robot:
             continuous_joints=prepared.continuous_joints,
             urdf_xml=prepared.xml,
         )
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Pinocchio GeometryModel of the visual meshes, read from :attr:`urdf_xml` on first
+        use and kept: only a viewer or a replay draws them, and reading the COLLADA meshes
+        of a UR arm takes ~0.3 s of a plan without a replay.
+
+        Raises:
+            RobotLoadError: pinocchio cannot read a visual mesh.
+        """
+        if not self._visual:
+            try:
+                visual = pin.buildGeomFromUrdfString(self.model, self.urdf_xml,
+                                                     pin.GeometryType.VISUAL)
+            except Exception as exc:  # pinocchio raises bare RuntimeError/ValueError
+                raise RobotLoadError(f"{self.urdf_path}: pinocchio could not load the "
+                                     f"visual meshes: {exc}") from exc
+            self._visual.append(visual)
+        return self._visual[0]
 
     # ----------------------------------------------------------------- frames
     @property
@@ -359,12 +376,12 @@ def joint_axis_local(model: pin.Model, joint_id: int) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
-def _build(prepared: PreparedURDF) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-    """Pinocchio model, collision and visual geometry of a prepared URDF."""
+def _build(prepared: PreparedURDF) -> tuple[pin.Model, pin.GeometryModel]:
+    """Pinocchio model and collision geometry of a prepared URDF (the visual geometry is
+    read on first use: :attr:`Robot.visual_model`)."""
     try:
         model = pin.buildModelFromXML(prepared.xml)
         collision = pin.buildGeomFromUrdfString(model, prepared.xml, pin.GeometryType.COLLISION)
-        visual = pin.buildGeomFromUrdfString(model, prepared.xml, pin.GeometryType.VISUAL)
     except Exception as exc:  # pinocchio raises bare RuntimeError/ValueError
         raise RobotLoadError(
             f"{prepared.path}: pinocchio could not load the URDF: {exc}"
@@ -379,7 +396,7 @@ def _build(prepared: PreparedURDF) -> tuple[pin.Model, pin.GeometryModel, pin.Ge
             f"{prepared.path}: urrrt plans for arms with exactly 6 revolute joints; the "
             f"Pinocchio model has nq={model.nq} and revolute joints {revolute}"
         )
-    return model, collision, visual
+    return model, collision
 
 
 def _root_base_link(model: pin.Model, urdf_path: Path) -> np.ndarray:

@@ -19,6 +19,12 @@ from urrrt.timing.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
+# Fixed margins (figure fractions) instead of ``tight_layout``, which renders the whole
+# figure once more to measure its labels: a third of the plotting time of ``urrrt plan``.
+# They leave room for tick labels of up to 5 characters and the axis labels.
+JOINTS_MARGINS = {"left": 0.09, "right": 0.98, "bottom": 0.06, "top": 0.955, "hspace": 0.08}
+TOOL_PATH_MARGINS = {"left": 0.02, "right": 0.98, "bottom": 0.03, "top": 0.95}
+
 
 def _figure(figsize: tuple[float, float]):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -77,7 +83,7 @@ def joints_figure(traj: Trajectory, robot: Robot):
         f"a {traj.acceleration_scale:g} (dashed: limits)"
     )
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    fig.subplots_adjust(**JOINTS_MARGINS)
     return fig
 
 
@@ -161,5 +167,5 @@ def tool_path_figure(traj: Trajectory, robot: Robot, scene, *, tcp: TCP | None =
     ax.set_zlabel("z [m]")
     ax.set_title(f"{point} path in {robot.root_link}")
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(**TOOL_PATH_MARGINS)
     return fig

@@ -1,0 +1,40 @@
+"""Importing the CLI does not import the heavy optional modules (a property of sys.modules).
+
+Each is imported where it is used: matplotlib by the plots, toppra by the time-optimal
+retiming, meshcat by the viewer and replay, scipy.optimize by the reach check, scipy.spatial
+when a motion checker is built.  The check runs in a fresh interpreter, so modules that
+other tests imported do not count.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+HEAVY = ("matplotlib", "toppra", "meshcat", "scipy.optimize", "scipy.spatial",
+         "scipy.interpolate")
+
+
+def _imported_after(statement: str) -> set[str]:
+    code = f"import json, sys\n{statement}\nprint(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True, timeout=300).stdout
+    return set(json.loads(out.splitlines()[-1]))
+
+
+def _heavy(modules: set[str]) -> set[str]:
+    return {m for m in modules for h in HEAVY if m == h or m.startswith(h + ".")}
+
+
+def test_cli_main_imports_no_heavy_optional_module():
+    assert _heavy(_imported_after("import urrrt.cli.main")) == set()
+
+
+def test_the_check_sees_a_heavy_import():
+    """The same check does see scipy.optimize once the reach module's function is called."""
+    modules = _imported_after(
+        "import urrrt.kinematics.reach as r\n"
+        "from urrrt.kinematics.robot import Robot\n"
+        "r.arm_reach(Robot.load('ur5e'))")
+    assert "scipy.optimize" in _heavy(modules)
