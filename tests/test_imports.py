@@ -9,17 +9,25 @@ other tests imported do not count.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
+
+import urrrt
 
 HEAVY = ("matplotlib", "toppra", "meshcat", "scipy.optimize", "scipy.spatial",
          "scipy.interpolate")
 
 
 def _imported_after(statement: str) -> set[str]:
+    """The modules a fresh interpreter holds after ``statement``, importing the urrrt that
+    this test process imported (its folder first on the path, and the working directory)."""
+    root = str(Path(urrrt.__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
     code = f"import json, sys\n{statement}\nprint(json.dumps(sorted(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
-                         text=True, timeout=300).stdout
+                         text=True, timeout=300, cwd=root, env=env).stdout
     return set(json.loads(out.splitlines()[-1]))
 
 
