@@ -58,6 +58,25 @@ def test_prune_drops_collinear_waypoints_but_keeps_corners():
 
 
 @pytest.mark.parametrize("seed", range(8))
+def test_prune_on_maze_jumps_to_a_visible_waypoint_whose_successor_is_hidden(seed):
+    """Each kept waypoint i jumps to an input waypoint j with i -> j free (exact maze
+    check) and i -> j + 1 blocked (or j last), never nearer than a linear scan's stop."""
+    check = make_check(MAZE)
+    path = run(rrt_connect, seed=seed).path
+    out, checks = prune(path, check)
+    idx = [int(np.flatnonzero((path == q).all(axis=1))[0]) for q in out]
+    assert idx[0] == 0 and idx[-1] == len(path) - 1 and idx == sorted(set(idx))
+    for i, j in zip(idx[:-1], idx[1:], strict=True):
+        assert check(path[i], path[j])
+        assert j == len(path) - 1 or not check(path[i], path[j + 1])
+        first_blocked = next((k for k in range(i + 2, len(path))
+                              if not check(path[i], path[k])), len(path))
+        assert j >= first_blocked - 1
+    assert path_length(out) <= path_length(path) + 1e-12
+    assert checks <= (len(out) - 1) * (int(np.log2(len(path))) + 2)
+
+
+@pytest.mark.parametrize("seed", range(8))
 def test_random_shortcut_on_maze_keeps_path_free_and_not_longer(seed):
     check = make_check(MAZE)
     path = run(rrt_connect, seed=seed).path
@@ -160,23 +179,26 @@ def test_shortcut_with_smoothing_on_the_ur5_stays_valid(robot):
 
 # ----------------------------------------------------------------- work bounds
 class _SlowFreeScene:
-    """A scene whose every segment is free but takes ``delay_s`` to check."""
+    """A scene whose segments up to ``reach`` long are free (longer ones blocked), each
+    check taking ``delay_s``."""
 
-    def __init__(self, delay_s: float) -> None:
+    def __init__(self, delay_s: float, reach: float = np.inf) -> None:
         self.delay_s = delay_s
+        self.reach = reach
         self.calls = 0
 
     def check_motion(self, a, b) -> bool:
         self.calls += 1
         time.sleep(self.delay_s)
-        return True
+        return bool(np.linalg.norm(np.subtract(b, a)) <= self.reach)
 
 
 def test_time_limit_covers_pruning_and_keeps_a_valid_path():
-    """Pruning 3000 collinear waypoints at 2 ms a check would take 6 s; the shortcut
-    time limit stops it, and what was not pruned is kept as it was."""
+    """Pruning 3000 collinear waypoints, free only 0.1 long, takes ~43 jumps of ~12
+    checks at 5 ms a check, ~2.5 s; the shortcut time limit stops it, and what was not
+    pruned is kept as it was."""
     path = np.linspace([0.0, 0.0], [3.0, 3.0], 3000)
-    scene = _SlowFreeScene(0.002)
+    scene = _SlowFreeScene(0.005, reach=0.1)
     t0 = time.perf_counter()
     res = shortcut(scene, path, rng=0, settings=ShortcutSettings(time_limit_s=0.3))
     assert time.perf_counter() - t0 < 1.5
@@ -188,6 +210,7 @@ def test_time_limit_covers_pruning_and_keeps_a_valid_path():
                                                                               strict=True))
     assert res.length_after <= res.length_before + 1e-9
     assert 1 < len(out) < len(path)  # some pruning was done, not all of it
+    assert all(np.linalg.norm(b - a) <= scene.reach for a, b in edges(out))
 
 
 def test_prune_and_smooth_stop_at_their_time_limit():

@@ -72,11 +72,20 @@ def prune(
     check_motion: Callable[[np.ndarray, np.ndarray], bool],
     time_limit_s: float = math.inf,
 ) -> tuple[np.ndarray, int]:
-    """Greedy pruning: from each kept waypoint, jump to the farthest one reachable directly.
+    """Greedy farthest-visible pruning, with a bisection on the waypoint index.
 
-    Generalises the MATLAB "connect i to i+2" pass: it tries i -> i+2, i -> i+3, ...
-    as long as the direct segment is free.  Once ``time_limit_s`` (s) has passed, no
-    more segments are checked and the remaining waypoints are kept as they are.
+    From each kept waypoint i it first tries the direct segment to the last waypoint;
+    when that is blocked it bisects between the farthest index known reachable (i + 1,
+    the path's own free edge) and the nearest known blocked one, and jumps to where the
+    bisection ends: a j whose segment i -> j was checked free (or j = i + 1) and whose
+    i -> j + 1 is blocked.  Reachability is not monotone in j, so j is a farthest
+    visible waypoint of the bracket, not necessarily of the path; it is never nearer
+    than the first blocked index a linear scan would stop at.  A free check costs
+    several times a blocked one (the checker stops at the first proven contact), and
+    this needs about log2(N) checks per kept waypoint, about half of them blocked.
+
+    Once ``time_limit_s`` (s) has passed, no more segments are checked and the
+    waypoints from the farthest one proven reachable on are kept as they are.
     Returns the new path and the checks made.
     """
     deadline = time.perf_counter() + time_limit_s
@@ -85,16 +94,18 @@ def prune(
     i = 0
     n = len(path)
     while i < n - 1:
-        j = i + 1
-        while j + 1 < n:
-            if time.perf_counter() > deadline:  # i -> j is free: keep it, and the rest
-                return path[keep + list(range(j, n))], checks
+        lo, hi = i + 1, n  # i -> lo is free; i -> hi is blocked (hi = n: not yet tried)
+        while hi - lo > 1:
+            if time.perf_counter() > deadline:
+                return path[keep + list(range(lo, n))], checks
+            j = n - 1 if hi == n else (lo + hi) // 2
             checks += 1
-            if not check_motion(path[i], path[j + 1]):
-                break
-            j += 1
-        keep.append(j)
-        i = j
+            if check_motion(path[i], path[j]):
+                lo = j
+            else:
+                hi = j
+        keep.append(lo)
+        i = lo
     return path[keep], checks
 
 
