@@ -64,7 +64,7 @@ class ShortcutResult:
     length_before: float
     length_after: float
     time_s: float
-    segments_checked: int
+    segments_checked: int  #: segments the scene checked (a segment asked again is not)
 
 
 def prune(
@@ -200,6 +200,28 @@ def smooth(
     return path, checks
 
 
+class _Verdicts:
+    """``check_motion`` with its verdicts remembered for one :func:`shortcut` call.
+
+    A verdict depends only on the two configurations (the checker is deterministic),
+    so a segment asked twice (the second prune pass tries most of the first pass's
+    segments again) is answered from the table: exact, and not counted as a check.
+    """
+
+    def __init__(self, check_motion: Callable[[np.ndarray, np.ndarray], bool]) -> None:
+        self._check = check_motion
+        self._known: dict[bytes, bool] = {}
+        self.checks = 0
+
+    def __call__(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
+        key = np.concatenate([q_a, q_b]).tobytes()
+        verdict = self._known.get(key)
+        if verdict is None:
+            self.checks += 1
+            verdict = self._known[key] = bool(self._check(q_a, q_b))
+        return verdict
+
+
 def _drop_duplicates(path: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > tol])
     return path[keep]
@@ -230,23 +252,20 @@ def shortcut(
     before = path_length(path)
     if len(path) < 3 or not settings.enabled:
         return ShortcutResult(path.copy(), before, before, time.perf_counter() - t0, 0)
-    check = scene.check_motion
+    check = _Verdicts(scene.check_motion)
     deadline = t0 + settings.time_limit_s
 
     def left() -> float:
         return deadline - time.perf_counter()
 
-    checks = 0
     out = path
     if settings.prune:
-        out, checks = prune(out, check, left())
+        out, _ = prune(out, check, left())
     pruned = out
-    out, c2 = random_shortcut(out, check, rng, settings.iterations, left())
-    checks += c2
+    out, _ = random_shortcut(out, check, rng, settings.iterations, left())
     if settings.prune and out is not pruned:
-        out, c3 = prune(out, check, left())
-        checks += c3
+        out, _ = prune(out, check, left())
     if settings.smooth_passes > 0:
-        out, c4 = smooth(out, check, settings.smooth_passes, time_limit_s=left())
-        checks += c4
-    return ShortcutResult(out.copy(), before, path_length(out), time.perf_counter() - t0, checks)
+        out, _ = smooth(out, check, settings.smooth_passes, time_limit_s=left())
+    return ShortcutResult(out.copy(), before, path_length(out), time.perf_counter() - t0,
+                          check.checks)
