@@ -238,3 +238,20 @@ def test_smoothing_stops_before_the_waypoint_cap():
     np.testing.assert_array_equal(out[[0, -1]], zigzag[[0, -1]])
     assert path_length(out) < path_length(zigzag)
     assert all(free(a, b) for a, b in edges(out))
+
+
+def test_random_shortcut_checks_only_candidates_that_save_the_margin():
+    """On a path with one shallow corner (a straight cut saves under 1 % of any stretch
+    across it), min_saving 0.05 leaves nothing worth a check; 0 checks and cuts."""
+    path = np.array([[0.0, 0.0], [1.0, 0.05], [2.0, 0.0]])
+    calls = []
+
+    def free(a, b):
+        calls.append(1)
+        return True
+
+    out, checks = random_shortcut(path, free, np.random.default_rng(0), 50, min_saving=0.05)
+    assert checks == len(calls) == 0
+    np.testing.assert_array_equal(out, path)
+    out, checks = random_shortcut(path, free, np.random.default_rng(0), 50)
+    assert checks == len(calls) > 0 and path_length(out) < path_length(path)

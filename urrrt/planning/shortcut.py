@@ -43,6 +43,10 @@ class ShortcutSettings:
     prune: bool = setting(True, "Greedy pruning before and after (drop waypoints that a "
                           "free direct segment skips).")
     iterations: int = setting(12, "Random shortcut attempts.", lo=0, hi=100_000)
+    min_saving: float = setting(0.03, "A random shortcut is checked only if it is at least "
+                                "this fraction shorter than the stretch of path it replaces "
+                                "(a free check of a long segment costs several blocked ones).",
+                                lo=0.0, hi=1.0, hi_open=True)
     time_limit_s: float = setting(1.0, "Wall-clock cap on pruning, shortcutting and "
                                   "smoothing together (checked before every segment check; "
                                   "the path so far is kept).", unit="s", lo=0.0, lo_open=True,
@@ -115,11 +119,13 @@ def random_shortcut(
     rng: np.random.Generator,
     iterations: int,
     time_limit_s: float = np.inf,
+    min_saving: float = 0.0,
 ) -> tuple[np.ndarray, int]:
     """Seeded random shortcutting between points on two different segments.
 
     Picks two points along the path (by arc length), and replaces what lies between
-    them with the straight segment when that is free and shorter.
+    them with the straight segment when that is free and shorter by at least the
+    fraction ``min_saving`` of that stretch (a candidate that saves less is not checked).
     """
     checks = 0
     deadline = time.perf_counter() + time_limit_s
@@ -140,7 +146,7 @@ def random_shortcut(
         qa = path[i] + (path[i + 1] - path[i]) * ((s1 - cum[i]) / seg[i] if seg[i] > 0 else 0.0)
         qb = path[j] + (path[j + 1] - path[j]) * ((s2 - cum[j]) / seg[j] if seg[j] > 0 else 0.0)
         old = s2 - s1  # length of the path between the two points
-        if np.linalg.norm(qb - qa) >= old - 1e-12:
+        if np.linalg.norm(qb - qa) >= old * (1.0 - min_saving) - 1e-12:
             continue
         checks += 1
         if check_motion(qa, qb):
@@ -262,7 +268,7 @@ def shortcut(
     if settings.prune:
         out, _ = prune(out, check, left())
     pruned = out
-    out, _ = random_shortcut(out, check, rng, settings.iterations, left())
+    out, _ = random_shortcut(out, check, rng, settings.iterations, left(), settings.min_saving)
     if settings.prune and out is not pruned:
         out, _ = prune(out, check, left())
     if settings.smooth_passes > 0:
