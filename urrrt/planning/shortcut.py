@@ -82,9 +82,9 @@ def prune(
     when that is blocked it bisects between the farthest index known reachable (i + 1,
     the path's own free edge) and the nearest known blocked one, and jumps to where the
     bisection ends: a j whose segment i -> j was checked free (or j = i + 1) and whose
-    i -> j + 1 is blocked.  Reachability is not monotone in j, so j is a farthest
-    visible waypoint of the bracket, not necessarily of the path; it is never nearer
-    than the first blocked index a linear scan would stop at.  A free check costs
+    i -> j + 1 is blocked (or j is the last).  Reachability is not monotone in j, so j
+    is a farthest visible waypoint of the bracket, not necessarily of the path; it is
+    never nearer than the first blocked index a linear scan would stop at.  A free check costs
     several times a blocked one (the checker stops at the first proven contact), and
     this needs about log2(N) checks per kept waypoint, about half of them blocked.
 
