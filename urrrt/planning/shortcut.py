@@ -43,6 +43,10 @@ class ShortcutSettings:
     prune: bool = setting(True, "Greedy pruning before and after (drop waypoints that a "
                           "free direct segment skips).")
     iterations: int = setting(12, "Random shortcut attempts.", lo=0, hi=100_000)
+    min_saving: float = setting(0.03, "A random shortcut is checked only if it is at least "
+                                "this fraction shorter than the stretch of path it replaces "
+                                "(a free check of a long segment costs several blocked ones).",
+                                lo=0.0, hi=1.0, hi_open=True)
     time_limit_s: float = setting(1.0, "Wall-clock cap on pruning, shortcutting and "
                                   "smoothing together (checked before every segment check; "
                                   "the path so far is kept).", unit="s", lo=0.0, lo_open=True,
@@ -64,7 +68,7 @@ class ShortcutResult:
     length_before: float
     length_after: float
     time_s: float
-    segments_checked: int
+    segments_checked: int  #: segments the scene checked (a segment asked again is not)
 
 
 def prune(
@@ -72,11 +76,20 @@ def prune(
     check_motion: Callable[[np.ndarray, np.ndarray], bool],
     time_limit_s: float = math.inf,
 ) -> tuple[np.ndarray, int]:
-    """Greedy pruning: from each kept waypoint, jump to the farthest one reachable directly.
+    """Greedy farthest-visible pruning, with a bisection on the waypoint index.
 
-    Generalises the MATLAB "connect i to i+2" pass: it tries i -> i+2, i -> i+3, ...
-    as long as the direct segment is free.  Once ``time_limit_s`` (s) has passed, no
-    more segments are checked and the remaining waypoints are kept as they are.
+    From each kept waypoint i it first tries the direct segment to the last waypoint;
+    when that is blocked it bisects between the farthest index known reachable (i + 1,
+    the path's own free edge) and the nearest known blocked one, and jumps to where the
+    bisection ends: a j whose segment i -> j was checked free (or j = i + 1) and whose
+    i -> j + 1 is blocked (or j is the last).  Reachability is not monotone in j, so j
+    is a farthest visible waypoint of the bracket, not necessarily of the path; it is
+    never nearer than the first blocked index a linear scan would stop at.  A free check costs
+    several times a blocked one (the checker stops at the first proven contact), and
+    this needs about log2(N) checks per kept waypoint, about half of them blocked.
+
+    Once ``time_limit_s`` (s) has passed, no more segments are checked and the
+    waypoints from the farthest one proven reachable on are kept as they are.
     Returns the new path and the checks made.
     """
     deadline = time.perf_counter() + time_limit_s
@@ -85,16 +98,18 @@ def prune(
     i = 0
     n = len(path)
     while i < n - 1:
-        j = i + 1
-        while j + 1 < n:
-            if time.perf_counter() > deadline:  # i -> j is free: keep it, and the rest
-                return path[keep + list(range(j, n))], checks
+        lo, hi = i + 1, n  # i -> lo is free; i -> hi is blocked (hi = n: not yet tried)
+        while hi - lo > 1:
+            if time.perf_counter() > deadline:
+                return path[keep + list(range(lo, n))], checks
+            j = n - 1 if hi == n else (lo + hi) // 2
             checks += 1
-            if not check_motion(path[i], path[j + 1]):
-                break
-            j += 1
-        keep.append(j)
-        i = j
+            if check_motion(path[i], path[j]):
+                lo = j
+            else:
+                hi = j
+        keep.append(lo)
+        i = lo
     return path[keep], checks
 
 
@@ -104,11 +119,13 @@ def random_shortcut(
     rng: np.random.Generator,
     iterations: int,
     time_limit_s: float = np.inf,
+    min_saving: float = 0.0,
 ) -> tuple[np.ndarray, int]:
     """Seeded random shortcutting between points on two different segments.
 
     Picks two points along the path (by arc length), and replaces what lies between
-    them with the straight segment when that is free and shorter.
+    them with the straight segment when that is free and shorter by at least the
+    fraction ``min_saving`` of that stretch (a candidate that saves less is not checked).
     """
     checks = 0
     deadline = time.perf_counter() + time_limit_s
@@ -129,7 +146,7 @@ def random_shortcut(
         qa = path[i] + (path[i + 1] - path[i]) * ((s1 - cum[i]) / seg[i] if seg[i] > 0 else 0.0)
         qb = path[j] + (path[j + 1] - path[j]) * ((s2 - cum[j]) / seg[j] if seg[j] > 0 else 0.0)
         old = s2 - s1  # length of the path between the two points
-        if np.linalg.norm(qb - qa) >= old - 1e-12:
+        if np.linalg.norm(qb - qa) >= old * (1.0 - min_saving) - 1e-12:
             continue
         checks += 1
         if check_motion(qa, qb):
@@ -189,6 +206,28 @@ def smooth(
     return path, checks
 
 
+class _Verdicts:
+    """``check_motion`` with its verdicts remembered for one :func:`shortcut` call.
+
+    A verdict depends only on the two configurations (the checker is deterministic),
+    so a segment asked twice (the second prune pass tries most of the first pass's
+    segments again) is answered from the table: exact, and not counted as a check.
+    """
+
+    def __init__(self, check_motion: Callable[[np.ndarray, np.ndarray], bool]) -> None:
+        self._check = check_motion
+        self._known: dict[bytes, bool] = {}
+        self.checks = 0
+
+    def __call__(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
+        key = np.concatenate([q_a, q_b]).tobytes()
+        verdict = self._known.get(key)
+        if verdict is None:
+            self.checks += 1
+            verdict = self._known[key] = bool(self._check(q_a, q_b))
+        return verdict
+
+
 def _drop_duplicates(path: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > tol])
     return path[keep]
@@ -219,23 +258,20 @@ def shortcut(
     before = path_length(path)
     if len(path) < 3 or not settings.enabled:
         return ShortcutResult(path.copy(), before, before, time.perf_counter() - t0, 0)
-    check = scene.check_motion
+    check = _Verdicts(scene.check_motion)
     deadline = t0 + settings.time_limit_s
 
     def left() -> float:
         return deadline - time.perf_counter()
 
-    checks = 0
     out = path
     if settings.prune:
-        out, checks = prune(out, check, left())
+        out, _ = prune(out, check, left())
     pruned = out
-    out, c2 = random_shortcut(out, check, rng, settings.iterations, left())
-    checks += c2
+    out, _ = random_shortcut(out, check, rng, settings.iterations, left(), settings.min_saving)
     if settings.prune and out is not pruned:
-        out, c3 = prune(out, check, left())
-        checks += c3
+        out, _ = prune(out, check, left())
     if settings.smooth_passes > 0:
-        out, c4 = smooth(out, check, settings.smooth_passes, time_limit_s=left())
-        checks += c4
-    return ShortcutResult(out.copy(), before, path_length(out), time.perf_counter() - t0, checks)
+        out, _ = smooth(out, check, settings.smooth_passes, time_limit_s=left())
+    return ShortcutResult(out.copy(), before, path_length(out), time.perf_counter() - t0,
+                          check.checks)
