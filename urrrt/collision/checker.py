@@ -45,12 +45,12 @@ from typing import NamedTuple
 import coal
 import numpy as np
 import pinocchio as pin
-from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
 from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
 from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
 from urrrt.collision.kernels.certify import EVAL_TARGET
+from urrrt.collision.pieces import MeshPieces, extreme_points, hull_graph, mesh_pieces
 from urrrt.errors import SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
@@ -118,6 +118,7 @@ class MotionChecker:
             hulls=pack_hulls(scene),
             surface=pack_surface(scene),
             bvh=pack_bvh(scene, slots, [gp.tree for gp in robot_geometry_packs(scene)]),
+            pieces=pack_pieces([gp.pieces for gp in robot_geometry_packs(scene)]),
         )
         self.n_pairs = len(self.model.pairs.kind)
         #: (P,) int64 collision pair of each kernel pair, -1 for an obstacle group's pair
@@ -571,10 +572,16 @@ def pack_hulls(scene, hulls: pin.GeometryModel | None = None) -> kn.HullPack:
             geo = scene.geom_model.geometryObjects[g].geometry
             if isinstance(geo, coal.BVHModelBase):
                 convex = hulls.geometryObjects[g].geometry
-                points.append(_extreme_points(np.asarray(convex.points(), dtype=float)))
+                points.append(extreme_points(np.asarray(convex.points(), dtype=float)))
             else:
-                points.append(_extreme_points(_primitive_corners(geo)))
-        graphs = [_hull_graph(h) for h in points]
+                points.append(extreme_points(_primitive_corners(geo)))
+        graphs = [hull_graph(h) for h in points]
+    return kn.HullPack(*_pack_hull_graphs(points, graphs))
+
+
+def _pack_hull_graphs(points: list[np.ndarray], graphs: list[tuple[np.ndarray, np.ndarray]]):
+    """Concatenated hulls: vertices (V, 3), starts (n,), counts (n,), and their local
+    vertex graphs as one CSR over ``v``: ptr (V + 1,), idx (E,)."""
     v, start, count = _pack(points)
     ptr = [np.zeros(1, dtype=np.int64)]
     idx = []
@@ -583,7 +590,25 @@ def pack_hulls(scene, hulls: pin.GeometryModel | None = None) -> kn.HullPack:
         idx.append(g_idx + s0)
     nb_ptr = np.concatenate(ptr).astype(np.int64)
     nb_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, dtype=np.int64)
-    return kn.HullPack(v=v, geom_start=start, geom_count=count, nb_ptr=nb_ptr, nb_idx=nb_idx)
+    return v, start, count, nb_ptr, nb_idx
+
+
+def pack_pieces(pieces: list[MeshPieces | None]) -> kn.PiecePack:
+    """The convex pieces of each robot geometry (None: not a mesh, no pieces), in
+    geometry order."""
+    parts = [mp for mp in pieces if mp is not None]
+    counts = np.array([0 if mp is None else len(mp.hulls) for mp in pieces], dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    hulls = [h for mp in parts for h in mp.hulls]
+    graphs = [g for mp in parts for g in mp.graphs]
+    if not hulls:  # no mesh: one dummy vertex keeps the arrays typed
+        hulls, graphs = [np.zeros((1, 3))], [(np.zeros(2, np.int64), np.zeros(0, np.int64))]
+    v, start, count, nb_ptr, nb_idx = _pack_hull_graphs(hulls, graphs)
+    center = np.concatenate([mp.center for mp in parts]) if parts else np.zeros((1, 3))
+    radius = np.concatenate([mp.radius for mp in parts]) if parts else np.zeros(1)
+    return kn.PiecePack(v=v, geom_start=start, geom_count=count, nb_ptr=nb_ptr, nb_idx=nb_idx,
+                        center=np.ascontiguousarray(center), radius=radius, piece_first=first,
+                        piece_count=counts)
 
 
 def pack_surface(scene) -> kn.SurfacePack:
@@ -629,6 +654,7 @@ class GeometryPack(NamedTuple):
         group_start: (H,) int64 first point of each group (local); group_count: (H,).
         tree: the sphere tree over a mesh's triangles (the exact mesh tier), None for a
             primitive.
+        pieces: a mesh's convex pieces (the self-pair piece bound), None for a primitive.
     """
 
     sphere_c: np.ndarray
@@ -643,6 +669,7 @@ class GeometryPack(NamedTuple):
     group_start: np.ndarray
     group_count: np.ndarray
     tree: MeshTree | None = None
+    pieces: MeshPieces | None = None
 
 
 def geometry_pack(geom) -> GeometryPack:
@@ -654,19 +681,21 @@ def geometry_pack(geom) -> GeometryPack:
         radius = float(np.linalg.norm(verts, axis=1).max())
         hull_geo = geom.clone()
         hull_geo.buildConvexHull(True, "Qt")
-        hull = _extreme_points(np.asarray(hull_geo.convex.points(), dtype=float))
+        hull = extreme_points(np.asarray(hull_geo.convex.points(), dtype=float))
         surface = _surface_samples(verts, tris, SURFACE_SPACING)
         tree = build_tree(verts[tris]) if len(tris) else None
+        pieces = mesh_pieces(verts, tris) if len(tris) else None
     else:
-        tree = None
+        tree = pieces = None
         centers, radii = _geometry_spheres(geom)
         radius = _geometry_radius(geom)
-        hull = _extreme_points(_primitive_corners(geom))
+        hull = extreme_points(_primitive_corners(geom))
         surface = _primitive_corners(geom) if isinstance(geom, coal.Box) else np.zeros((0, 3))
     surface = _voxel_sort(surface, SURFACE_VOXEL)
-    ptr, idx = _hull_graph(hull)
+    ptr, idx = hull_graph(hull)
     gc, gr, gs, gn = _voxel_groups(surface, SURFACE_VOXEL)
-    return GeometryPack(centers, radii, radius, hull, ptr, idx, surface, gc, gr, gs, gn, tree)
+    return GeometryPack(centers, radii, radius, hull, ptr, idx, surface, gc, gr, gs, gn, tree,
+                        pieces)
 
 
 #: GeometryPacks of each robot's own collision geometries, built on first use and kept
@@ -866,25 +895,6 @@ def _surface_samples(verts: np.ndarray, tris: np.ndarray, spacing: float) -> np.
         out.append((A + u * (B - A) + v * (C - A)).reshape(-1, 3))
     pts = np.concatenate(out)
     return np.unique(np.round(pts, 9), axis=0)
-
-
-def _extreme_points(points: np.ndarray) -> np.ndarray:
-    """The vertices (extreme points) of the convex hull of (n, 3) points."""
-    return points[np.sort(ConvexHull(points).vertices)]
-
-
-def _hull_graph(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex adjacency of the convex hull of (V, 3) extreme points, as CSR over their
-    indices: ptr (V + 1,) int64, idx (E,) int64, each vertex's neighbours sorted.
-
-    Used by the kernels' hill-climbing support function.
-    """
-    tri = ConvexHull(hull).simplices
-    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by (from, to)
-    ptr = np.zeros(len(hull) + 1, dtype=np.int64)
-    ptr[1:] = np.cumsum(np.bincount(edges[:, 0], minlength=len(hull)))
-    return ptr, edges[:, 1].astype(np.int64)
 
 
 def _voxel_sort(points: np.ndarray, voxel: float) -> np.ndarray:

@@ -15,6 +15,8 @@ Modules, by job:
   "surface point inside an obstacle" verdict;
 * :mod:`~urrrt.collision.kernels.bvh`: the exact mesh tier (a mesh's triangle tree
   against one obstacle);
+* :mod:`~urrrt.collision.kernels.pieces`: the piece bound of a self pair (two meshes'
+  convex pieces);
 * :mod:`~urrrt.collision.kernels.groups`: the broad phase, a robot geometry against a
   group of many obstacles;
 * :mod:`~urrrt.collision.kernels.certify`: the entry points :func:`certify_motion`,
@@ -57,6 +59,8 @@ from urrrt.collision.kernels.layout import (
     STAT_MESH_CLEARED,
     STAT_MESH_COLLIDES,
     STAT_MESH_TRIANGLES,
+    STAT_PIECE_BOUNDS,
+    STAT_PIECE_CLEARED,
     STAT_SEGMENTS,
     STAT_UNDECIDED_BOX,
     STAT_UNDECIDED_PLANE,
@@ -68,6 +72,7 @@ from urrrt.collision.kernels.layout import (
     Model,
     ObstaclePack,
     PairPack,
+    PiecePack,
     RobotPack,
     SurfacePack,
     Workspace,
@@ -102,6 +107,8 @@ __all__ = [
     "STAT_MESH_CLEARED",
     "STAT_MESH_COLLIDES",
     "STAT_MESH_TRIANGLES",
+    "STAT_PIECE_BOUNDS",
+    "STAT_PIECE_CLEARED",
     "STAT_SEGMENTS",
     "STAT_UNDECIDED_BOX",
     "STAT_UNDECIDED_PLANE",
@@ -111,6 +118,7 @@ __all__ = [
     "TOO_CLOSE",
     "UNDECIDED",
     "BvhPack",
+    "PiecePack",
     "HullPack",
     "Model",
     "ObstaclePack",

@@ -31,6 +31,7 @@ from urrrt.collision.kernels.layout import (
     PAIR_BOX,
     PAIR_GROUP,
     PAIR_PLANE,
+    PAIR_SELF,
     PHASE_BISECT,
     PHASE_END,
     PHASE_START,
@@ -50,6 +51,8 @@ from urrrt.collision.kernels.layout import (
     STAT_MESH_BOUNDS,
     STAT_MESH_CLEARED,
     STAT_MESH_COLLIDES,
+    STAT_PIECE_BOUNDS,
+    STAT_PIECE_CLEARED,
     STAT_SEGMENTS,
     STAT_UNDECIDED_BOX,
     TIER_HIT,
@@ -60,6 +63,7 @@ from urrrt.collision.kernels.layout import (
     UNDECIDED,
     unpack_args,
 )
+from urrrt.collision.kernels.pieces import has_piece_bound, piece_bound
 
 #: When a node is bounded, a pair the spheres cannot clear is tightened up to this, m.
 EVAL_TARGET = 0.02
@@ -120,13 +124,13 @@ def eval_node(i, model, ws):
         if lb[i, p] > 0.0:
             continue
         d = refine(i, p, model, ws, EVAL_TARGET)
+        kind = pairs.kind[p]
         if d > 0.0:
             if ws.tier[i, p] == TIER_MESH:
-                stats[STAT_MESH_CLEARED] += 1
+                stats[STAT_PIECE_CLEARED if kind == PAIR_SELF else STAT_MESH_CLEARED] += 1
             continue
         if ws.tier[i, p] == TIER_HIT:
             return COLLIDES  # a triangle within the padding of an exact obstacle
-        kind = pairs.kind[p]
         if kind == PAIR_PLANE:
             return COLLIDES  # the lowest vertex is below the (padded) floor: exact
         # a group's members are not on the mesh tier: the surface points, then coal
@@ -146,9 +150,10 @@ def refine(i, p, model, ws, target):
     """Tighten ws.lb[i, p] towards ``target`` (m); returns it.
 
     First the hull bound; where it converges at or below 0 (the pair is not clear of
-    the padding) and the pair is a robot mesh against an obstacle, the exact mesh bound.
-    ws.tier[i, p] records the tier that converged (TIER_HIT: the mesh bound proved a
-    collision); ws.refined[i, p] is set once the bound cannot be tightened further.
+    the padding), the exact mesh bound of a robot mesh against an obstacle, or the piece
+    bound of two meshes (a self pair).  ws.tier[i, p] records the tier that converged
+    (TIER_MESH also for the piece bound; TIER_HIT: the mesh bound proved a collision);
+    ws.refined[i, p] is set once the bound cannot be tightened further.
     """
     lb, refined, tier, stats = ws.lb, ws.refined, ws.tier, ws.stats
     if refined[i, p] or lb[i, p] >= target:
@@ -161,18 +166,23 @@ def refine(i, p, model, ws, target):
         if d >= target:
             return lb[i, p]
         tier[i, p] = TIER_HULL  # converged short of the target (or the hulls overlap)
-    if lb[i, p] > 0.0 or not has_mesh_bound(p, model):
+    self_pieces = has_piece_bound(p, model)
+    if lb[i, p] > 0.0 or not (self_pieces or has_mesh_bound(p, model)):
         # the mesh walk costs up to a coal query: only where the pair is not yet clear
         refined[i, p] = True
         return lb[i, p]
-    stats[STAT_MESH_BOUNDS] += 1
-    d, collides = pair_mesh_bound(i, p, model, ws, target)
-    if collides:
-        stats[STAT_MESH_COLLIDES] += 1
-        tier[i, p] = TIER_HIT
-        refined[i, p] = True
-        return lb[i, p]
     tier[i, p] = TIER_MESH
+    if self_pieces:
+        stats[STAT_PIECE_BOUNDS] += 1
+        d = piece_bound(i, p, model, ws, target)
+    else:
+        stats[STAT_MESH_BOUNDS] += 1
+        d, collides = pair_mesh_bound(i, p, model, ws, target)
+        if collides:
+            stats[STAT_MESH_COLLIDES] += 1
+            tier[i, p] = TIER_HIT
+            refined[i, p] = True
+            return lb[i, p]
     if d > lb[i, p]:
         lb[i, p] = d
     if d < target:

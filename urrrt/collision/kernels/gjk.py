@@ -154,20 +154,29 @@ def gjk_lower_bound(kind, gR, gt, a, b, hulls, obstacles, d0, tol, target):
     the hull of geometry b (PAIR_SELF) or the box of rounded box b (PAIR_BOX, its
     rounding not included); geometries at the world poses gR (G, 3, 3), gt (G, 3).
 
-    Starts from direction d0 (3,).  Each iteration's support point w in direction -v
-    gives the separating-plane bound v.w / |v| <= distance, valid however the simplex
+    Starts from direction d0 (3,); stops within ``tol`` (m) of the upper bound or once
+    the bound reaches ``target`` (m) (:func:`gjk_core`).  Returns <= 0 when the hulls
+    may intersect.
+    """
+    Ra, ta = gR[a], gt[a]
+    if kind == PAIR_SELF:
+        return gjk_core(True, Ra, ta, gR[b], gt[b], ta, Ra, ta, hulls, a, b, d0, tol, target)
+    return gjk_core(False, Ra, ta, Ra, ta, obstacles.box_c[b], obstacles.box_R[b],
+                    obstacles.box_half[b], hulls, a, b, d0, tol, target)
+
+
+@numba.njit(**JIT)
+def gjk_core(self_pair, Ra, ta, Rb, tb, box_c, box_R, box_half, hulls, a, b, d0, tol, target):
+    """A *lower* bound (m) of the distance from hull a of ``hulls`` at pose (Ra, ta) to
+    hull b at (Rb, tb) (``self_pair``) or to the box (box_c, box_R, box_half) (else).
+
+    ``hulls`` is a HullPack or anything with its fields (a PiecePack: hull a is piece
+    a).  Starts from direction d0 (3,).  Each iteration's support point w in direction
+    -v gives the separating-plane bound v.w / |v| <= distance, valid however the simplex
     update behaves numerically; the loop stops when it is within ``tol`` (m) of the
     upper bound |v|, or once the bound reaches ``target`` (m).  Returns <= 0 when the
     hulls may intersect.
     """
-    Ra, ta = gR[a], gt[a]
-    self_pair = kind == PAIR_SELF
-    if self_pair:
-        Rb, tb = gR[b], gt[b]
-        box_c, box_R, box_half = ta, Ra, ta  # unused: b is a geometry
-    else:
-        Rb, tb = Ra, ta  # unused: b is a rounded box
-        box_c, box_R, box_half = obstacles.box_c[b], obstacles.box_R[b], obstacles.box_half[b]
     v = d0.copy()
     nv = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
     if nv == 0.0:

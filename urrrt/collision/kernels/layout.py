@@ -14,7 +14,8 @@ its field names, a plain tuple only by its items' types.
 Shapes: J joints, G robot geometries, S spheres (outer and covering), O rounded boxes,
 L horizontal planes, C obstacle groups with K members in all, P collision pairs, V hull
 vertices, E hull edges (each direction once), N surface points, H voxel groups of surface
-points, B tree nodes and T triangles of the robot meshes, M bisection nodes.  Lengths are
+points, B tree nodes and T triangles of the robot meshes, Q convex pieces of them, M bisection
+nodes.  Lengths are
 m, angles rad.
 """
 
@@ -114,7 +115,11 @@ STAT_MESH_BUDGET_OUT = 12
 #: Pairs cleared at a bisection midpoint by the bound handed down from the segment's
 #: ends (the larger end bound minus the motion to the midpoint).
 STAT_INHERITED = 13
-N_STATS = 14
+#: Piece bounds computed (a self pair's convex pieces, :mod:`~urrrt.collision.kernels.pieces`).
+STAT_PIECE_BOUNDS = 14
+#: Self pairs the piece bound cleared at a node where the spheres and the hulls could not.
+STAT_PIECE_CLEARED = 15
+N_STATS = 16
 
 # ---------------------------------------- values of Workspace.tier (int64)
 #: Only the sphere bound (and possibly an unconverged hull bound) is known.
@@ -300,6 +305,36 @@ class BvhPack(NamedTuple):
     box_cyl: np.ndarray
 
 
+class PiecePack(NamedTuple):
+    """Convex pieces of the robot meshes (:mod:`urrrt.collision.pieces`): the pieces of
+    a mesh together contain all its triangles.
+
+    The first five fields are named as in :class:`HullPack`, with pieces in place of
+    geometries, so that the hull support function and GJK read both.
+
+    Attributes:
+        v: (V, 3) m, hull vertices of each piece in its geometry's frame, piece after piece.
+        geom_start: (Q,) int64 first vertex of each piece.
+        geom_count: (Q,) int64 number of its vertices.
+        nb_ptr: (V + 1,) int64 CSR row pointers of the pieces' hull edges.
+        nb_idx: (E,) int64 neighbour vertex of each edge (indices into ``v``).
+        center: (Q, 3) m, centre of each piece's enclosing sphere in its geometry's frame.
+        radius: (Q,) m, its radius.
+        piece_first: (G,) int64 first piece of each robot geometry.
+        piece_count: (G,) int64 number of its pieces (0: not a mesh, no piece bound).
+    """
+
+    v: np.ndarray
+    geom_start: np.ndarray
+    geom_count: np.ndarray
+    nb_ptr: np.ndarray
+    nb_idx: np.ndarray
+    center: np.ndarray
+    radius: np.ndarray
+    piece_first: np.ndarray
+    piece_count: np.ndarray
+
+
 class Model(NamedTuple):
     """Everything the kernels read about one scene (read-only once packed)."""
 
@@ -309,6 +344,7 @@ class Model(NamedTuple):
     hulls: HullPack
     surface: SurfacePack
     bvh: BvhPack
+    pieces: PiecePack
 
 
 class Workspace(NamedTuple):
@@ -404,7 +440,7 @@ def pack_args(model: Model, ws: Workspace) -> tuple:
 def unpack_args(args):
     """The (Model, Workspace) that :func:`pack_args` flattened, as NamedTuples again."""
     model, ws = args
-    robot, obstacles, pairs, hulls, surface, bvh = model
+    robot, obstacles, pairs, hulls, surface, bvh, pieces = model
     return (
         Model(
             RobotPack(*robot),
@@ -413,6 +449,7 @@ def unpack_args(args):
             HullPack(*hulls),
             SurfacePack(*surface),
             BvhPack(*bvh),
+            PiecePack(*pieces),
         ),
         Workspace(*ws),
     )
