@@ -54,8 +54,8 @@ def _piece_bound_at(p, args, target):
 def _uncontained(pieces: MeshPieces, tri: np.ndarray) -> int:
     """Number of triangles (T, 3, 3) none of whose pieces holds all three corners."""
     held = np.zeros(len(tri), dtype=bool)
-    for hull in pieces.hulls:
-        eq = ConvexHull(hull).equations  # outward normals: n . x + c <= 0 inside
+    for k in range(len(pieces.piece_size)):
+        eq = ConvexHull(pieces.hull(k)).equations  # outward normals: n . x + c <= 0 inside
         inside = (tri @ eq[:, :3].T + eq[:, 3] <= 1e-9).all(axis=2).all(axis=1)
         held |= inside
     return int((~held).sum())
@@ -76,9 +76,9 @@ def test_every_triangle_lies_in_one_piece_and_dropping_a_piece_is_caught(scene):
         pieces = mesh_pieces(verts, tris)
         assert _uncontained(pieces, verts[tris]) == 0
         n_meshes += 1
-        if len(pieces.hulls) > 1:
-            broken = MeshPieces(pieces.hulls[1:], pieces.graphs[1:], pieces.center[1:],
-                                pieces.radius[1:])
+        if len(pieces.piece_size) > 1:  # drop the first piece
+            broken = pieces._replace(piece_start=pieces.piece_start[1:],
+                                     piece_size=pieces.piece_size[1:])
             assert _uncontained(broken, verts[tris]) > 0
     assert n_meshes >= 6
 

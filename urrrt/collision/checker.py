@@ -50,7 +50,13 @@ from urrrt.collision import kernels as kn
 from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
 from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
 from urrrt.collision.kernels.certify import EVAL_TARGET
-from urrrt.collision.pieces import MeshPieces, extreme_points, hull_graph, mesh_pieces
+from urrrt.collision.pieces import (
+    MeshPieces,
+    concat_hulls,
+    extreme_points,
+    hull_graph,
+    mesh_pieces,
+)
 from urrrt.errors import SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
@@ -576,39 +582,29 @@ def pack_hulls(scene, hulls: pin.GeometryModel | None = None) -> kn.HullPack:
             else:
                 points.append(extreme_points(_primitive_corners(geo)))
         graphs = [hull_graph(h) for h in points]
-    return kn.HullPack(*_pack_hull_graphs(points, graphs))
-
-
-def _pack_hull_graphs(points: list[np.ndarray], graphs: list[tuple[np.ndarray, np.ndarray]]):
-    """Concatenated hulls: vertices (V, 3), starts (n,), counts (n,), and their local
-    vertex graphs as one CSR over ``v``: ptr (V + 1,), idx (E,)."""
-    v, start, count = _pack(points)
-    ptr = [np.zeros(1, dtype=np.int64)]
-    idx = []
-    for (g_ptr, g_idx), s0 in zip(graphs, start, strict=True):
-        ptr.append(g_ptr[1:] + (ptr[-1][-1]))
-        idx.append(g_idx + s0)
-    nb_ptr = np.concatenate(ptr).astype(np.int64)
-    nb_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, dtype=np.int64)
-    return v, start, count, nb_ptr, nb_idx
+    return kn.HullPack(*concat_hulls(points, graphs))
 
 
 def pack_pieces(pieces: list[MeshPieces | None]) -> kn.PiecePack:
     """The convex pieces of each robot geometry (None: not a mesh, no pieces), in
     geometry order."""
     parts = [mp for mp in pieces if mp is not None]
-    counts = np.array([0 if mp is None else len(mp.hulls) for mp in pieces], dtype=np.int64)
+    counts = np.array([0 if mp is None else len(mp.piece_size) for mp in pieces], dtype=np.int64)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    hulls = [h for mp in parts for h in mp.hulls]
-    graphs = [g for mp in parts for g in mp.graphs]
-    if not hulls:  # no mesh: one dummy vertex keeps the arrays typed
-        hulls, graphs = [np.zeros((1, 3))], [(np.zeros(2, np.int64), np.zeros(0, np.int64))]
-    v, start, count, nb_ptr, nb_idx = _pack_hull_graphs(hulls, graphs)
-    center = np.concatenate([mp.center for mp in parts]) if parts else np.zeros((1, 3))
-    radius = np.concatenate([mp.radius for mp in parts]) if parts else np.zeros(1)
+    if not parts:  # no mesh: one dummy vertex keeps the arrays typed
+        v, start, count, nb_ptr, nb_idx = concat_hulls(
+            [np.zeros((1, 3))], [(np.zeros(2, np.int64), np.zeros(0, np.int64))])
+        center, radius = np.zeros((1, 3)), np.zeros(1)
+    else:
+        v, start, count, nb_ptr, nb_idx = concat_hulls(
+            [mp.v for mp in parts], [(mp.nb_ptr, mp.nb_idx) for mp in parts])
+        # each mesh's piece starts are local to its vertices: shift them with the mesh
+        start = np.concatenate([mp.piece_start + s0 for mp, s0 in zip(parts, start, strict=True)])
+        count = np.concatenate([mp.piece_size for mp in parts])
+        center = np.ascontiguousarray(np.concatenate([mp.center for mp in parts]))
+        radius = np.concatenate([mp.radius for mp in parts])
     return kn.PiecePack(v=v, geom_start=start, geom_count=count, nb_ptr=nb_ptr, nb_idx=nb_idx,
-                        center=np.ascontiguousarray(center), radius=radius, piece_first=first,
-                        piece_count=counts)
+                        center=center, radius=radius, piece_first=first, piece_count=counts)
 
 
 def pack_surface(scene) -> kn.SurfacePack:

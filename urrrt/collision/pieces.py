@@ -23,20 +23,48 @@ MIN_PIECE_TRIANGLES = 16
 
 
 class MeshPieces(NamedTuple):
-    """The convex pieces of one mesh, each its hull's extreme points and vertex graph.
+    """The convex pieces of one mesh: each its hull's extreme points and vertex graph.
 
     Attributes:
-        hulls: per piece, (V_k, 3) m extreme points of its convex hull.
-        graphs: per piece, its hull vertex graph (ptr (V_k + 1,), idx (E_k,)) as CSR
-            over the piece's own vertex indices.
+        v: (V, 3) m, hull vertices, piece after piece.
+        piece_start: (Q,) int64 first vertex of each piece; piece_size: (Q,) int64
+            its number of vertices.
+        nb_ptr: (V + 1,) int64, nb_idx: (E,) int64 the pieces' hull edges as one CSR
+            over ``v``.
         center: (Q, 3) m, centre of each piece's enclosing sphere.
         radius: (Q,) m, its radius (reaches every extreme point).
     """
 
-    hulls: list[np.ndarray]
-    graphs: list[tuple[np.ndarray, np.ndarray]]
+    v: np.ndarray
+    piece_start: np.ndarray
+    piece_size: np.ndarray
+    nb_ptr: np.ndarray
+    nb_idx: np.ndarray
     center: np.ndarray
     radius: np.ndarray
+
+    def hull(self, k: int) -> np.ndarray:
+        """(V_k, 3) m extreme points of piece k."""
+        return self.v[self.piece_start[k]:self.piece_start[k] + self.piece_size[k]]
+
+
+def concat_hulls(
+    points: list[np.ndarray], graphs: list[tuple[np.ndarray, np.ndarray]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Hulls (each (V_k, 3) points with a local CSR vertex graph (ptr, idx)) as one
+    table: vertices (V, 3), starts (n,), counts (n,), and one CSR over the vertices:
+    ptr (V + 1,), idx (E,)."""
+    counts = np.array([len(b) for b in points], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    v = np.concatenate([b.reshape(-1, 3) for b in points]) if points else np.zeros((0, 3))
+    ptr = [np.zeros(1, dtype=np.int64)]
+    idx = []
+    for (g_ptr, g_idx), s0 in zip(graphs, starts, strict=True):
+        ptr.append(g_ptr[1:] + (ptr[-1][-1]))
+        idx.append(g_idx + s0)
+    nb_ptr = np.concatenate(ptr).astype(np.int64)
+    nb_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, dtype=np.int64)
+    return np.ascontiguousarray(v), starts, counts, nb_ptr, nb_idx
 
 
 def extreme_points(points: np.ndarray) -> np.ndarray:
@@ -89,8 +117,7 @@ def mesh_pieces(verts: np.ndarray, tris: np.ndarray, depth: int = PIECE_DEPTH) -
     convex hull of its triangles' corners, so the pieces together contain every triangle.
     """
     hulls = [extreme_points(part.reshape(-1, 3)) for part in _split(verts[tris], depth)]
-    graphs = [hull_graph(h) for h in hulls]
     center = np.array([0.5 * (h.min(axis=0) + h.max(axis=0)) for h in hulls])
     radius = np.array([np.linalg.norm(h - c, axis=1).max() for h, c in zip(hulls, center,
                                                                           strict=True)])
-    return MeshPieces(hulls, graphs, center, radius)
+    return MeshPieces(*concat_hulls(hulls, [hull_graph(h) for h in hulls]), center, radius)
