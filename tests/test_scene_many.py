@@ -19,6 +19,7 @@ from urrrt.collision.checker import (
     pack_hulls,
     robot_geometry_packs,
 )
+from urrrt.collision.pieces import MeshPieces
 from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Floor, Sphere
 from urrrt.kinematics.robot import Robot
@@ -75,6 +76,9 @@ def test_cached_robot_packs_equal_freshly_built_ones(robot, many):
             if isinstance(a, MeshTree):  # the mesh tier's sphere tree: field by field
                 for name in ("tri", "center", "radius", "left", "right", "start", "count"):
                     np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            elif isinstance(a, MeshPieces):  # the self pairs' convex pieces: field by field
+                for x, y in zip(a, b, strict=True):
+                    np.testing.assert_array_equal(x, y)
             else:
                 np.testing.assert_array_equal(a, b)
     for a, b in zip(pack_hulls(many), pack_hulls(many, hull_model(many)), strict=True):
