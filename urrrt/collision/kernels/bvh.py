@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, to_world
-from urrrt.collision.kernels.gjk import box_support_point, closest_on_simplex
+from urrrt.collision.kernels.gjk import box_support_point, simplex_add
 from urrrt.collision.kernels.layout import (
     JIT,
     JIT_INLINE,
@@ -115,15 +115,7 @@ def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, id
             lb = bound
         if lb >= hi or ub - lb <= tol:
             break
-        W[n] = w
-        n += 1
-        closest_on_simplex(W, n, lam, v, idx, D, G, rhs, mu, pt)
-        m = 0
-        for i in range(n):
-            if lam[i] > 0.0:
-                W[m] = W[i]
-                m += 1
-        n = m
+        n = simplex_add(W, n, w, lam, v, idx, D, G, rhs, mu, pt)
         nv = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         if n == 4:
             nv = 0.0  # the origin is inside the simplex: they overlap

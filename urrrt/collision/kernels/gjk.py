@@ -149,6 +149,23 @@ def closest_on_simplex(W, n, lam, out, idx, D, G, rhs, mu, pt):
 
 
 @numba.njit(**JIT)
+def simplex_add(W, n, w, lam, v, idx, D, G, rhs, mu, pt):
+    """Add the support point w (3,) to the simplex W[:n], move v (3,) to the closest point
+    of its hull to the origin, and keep only the points that support it; returns the new
+    size (4: the origin is inside the simplex).  idx ... pt are as in
+    :func:`closest_on_simplex`."""
+    W[n] = w
+    n += 1
+    closest_on_simplex(W, n, lam, v, idx, D, G, rhs, mu, pt)
+    m = 0
+    for i in range(n):
+        if lam[i] > 0.0:
+            W[m] = W[i]
+            m += 1
+    return m
+
+
+@numba.njit(**JIT)
 def gjk_lower_bound(kind, gR, gt, a, b, hulls, obstacles, d0, tol, target):
     """A *lower* bound (m) of the distance from the hull of geometry a to, by ``kind``,
     the hull of geometry b (PAIR_SELF) or the box of rounded box b (PAIR_BOX, its
@@ -215,15 +232,7 @@ def gjk_core(self_pair, Ra, ta, Rb, tb, box_c, box_R, box_half, hulls, a, b, d0,
             lb = bound
         if nv - lb <= tol or lb >= target:
             break
-        W[n] = w
-        n += 1
-        closest_on_simplex(W, n, lam, v, idx, D, G, rhs, mu, pt)
-        m = 0
-        for i in range(n):
-            if lam[i] > 0.0:
-                W[m] = W[i]
-                m += 1
-        n = m
+        n = simplex_add(W, n, w, lam, v, idx, D, G, rhs, mu, pt)
         if n == 4:
             return -1.0  # origin inside the simplex: the hulls overlap
     return lb
