@@ -50,6 +50,7 @@ from urrrt.collision import kernels as kn
 from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
 from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
 from urrrt.collision.kernels.certify import EVAL_TARGET
+from urrrt.collision.pack_cache import cached_packs
 from urrrt.collision.pieces import (
     MeshPieces,
     concat_hulls,
@@ -702,13 +703,14 @@ _ROBOT_PACKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def robot_geometry_packs(scene) -> list[GeometryPack]:
     """The :class:`GeometryPack` of every robot geometry of ``scene``, in geometry order.
 
-    The robot's own URDF geometries are built once per :class:`Robot` and shared by all
-    its scenes; the tool and attached parts (a few primitives) are built per scene.
+    The robot's own URDF geometries are built once per :class:`Robot` (its meshes' packs
+    read from the disk cache, :mod:`urrrt.collision.pack_cache`) and shared by all its
+    scenes; the tool and attached parts (a few primitives) are built per scene.
     """
     robot = scene.robot
     own = _ROBOT_PACKS.get(robot)
     if own is None:
-        own = tuple(geometry_pack(obj.geometry) for obj in robot.collision_model.geometryObjects)
+        own = cached_packs(robot.collision_model.geometryObjects, geometry_pack, GeometryPack)
         _ROBOT_PACKS[robot] = own
     objs = scene.geom_model.geometryObjects
     return list(own[: scene.n_robot_geoms]) + [

@@ -5,23 +5,20 @@ are, they made replay.html 9.9 MB.  Vertex clustering (Rossignac and Borrel, 199
 snaps every vertex to a cubic grid of :data:`VOXEL_M`, merges the vertices of a cell
 into their mean and drops the triangles that collapse.  Every output vertex is the mean
 of input vertices of one cell, so it lies within ``sqrt(3) x VOXEL_M`` of the surface
-it replaces.  The result is kept in ``$XDG_CACHE_HOME/urrrt/replay-meshes`` (default
-``~/.cache``), keyed by the file's path, size, modification time, scale and the voxel:
-each mesh file is decimated once.  Lengths in m.
+it replaces.  The result is kept in the disk cache (:mod:`urrrt.cache`, folder
+``replay-meshes``), keyed by the file's path, size, modification time, scale and the
+voxel: each mesh file is decimated once.  Lengths in m.
 """
 
 from __future__ import annotations
 
-import hashlib
-import logging
-import os
 from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-log = logging.getLogger(__name__)
+from urrrt.cache import cache_file, read_npz, write_npz
 
 #: Grid cell of the vertex clustering, m: about a pixel of a 1 m arm on a full-HD screen.
 VOXEL_M = 0.004
@@ -68,15 +65,15 @@ def _bvh_arrays(bvh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cache_file(geom: pin.GeometryObject, voxel: float) -> Path | None:
-    """The cache file of a geometry loaded from a mesh file (None: no file to key on)."""
+    """The cache file of a geometry loaded from a mesh file (None: no file to key on, or
+    the cache is off)."""
     path = Path(geom.meshPath) if geom.meshPath else None
     if path is None or not path.is_file():
         return None
     st = path.stat()
     scale = ",".join(f"{s:.9g}" for s in np.asarray(geom.meshScale, dtype=float))
     key = f"{_VERSION}|{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|{scale}|{voxel:.9g}"
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return root / "urrrt" / "replay-meshes" / (hashlib.sha1(key.encode()).hexdigest() + ".npz")
+    return cache_file("replay-meshes", key)
 
 
 def decimated_mesh(geom: pin.GeometryObject,
@@ -89,19 +86,9 @@ def decimated_mesh(geom: pin.GeometryObject,
     if not isinstance(geom.geometry, coal.BVHModelBase):
         return None
     cache = _cache_file(geom, voxel)
-    if cache is not None and cache.is_file():
-        try:
-            with np.load(cache) as data:
-                return data["vertices"], data["faces"]
-        except (OSError, ValueError, KeyError) as exc:
-            log.debug("replay mesh cache %s unreadable: %s", cache, exc)
+    stored = read_npz(cache)
+    if stored is not None and {"vertices", "faces"} <= stored.keys():
+        return stored["vertices"], stored["faces"]
     vertices, faces = cluster_vertices(*_bvh_arrays(geom.geometry), voxel)
-    if cache is not None:
-        try:
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            tmp = cache.with_name(f"{cache.stem}.{os.getpid()}.tmp.npz")
-            np.savez(tmp, vertices=vertices, faces=faces)
-            os.replace(tmp, cache)
-        except OSError as exc:
-            log.debug("replay mesh cache %s not written: %s", cache, exc)
+    write_npz(cache, {"vertices": vertices, "faces": faces})
     return vertices, faces
