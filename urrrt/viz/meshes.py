@@ -89,6 +89,112 @@ def decimated_mesh(geom: pin.GeometryObject,
     stored = read_npz(cache)
     if stored is not None and {"vertices", "faces"} <= stored.keys():
         return stored["vertices"], stored["faces"]
-    vertices, faces = cluster_vertices(*_bvh_arrays(geom.geometry), voxel)
+    bvh = geom.geometry
+    if bvh.num_tris == 0 and cache is not None:  # an object of replay_visual_model
+        bvh = coal.MeshLoader().load(geom.meshPath, np.asarray(geom.meshScale, dtype=float))
+    vertices, faces = cluster_vertices(*_bvh_arrays(bvh), voxel)
     write_npz(cache, {"vertices": vertices, "faces": faces})
     return vertices, faces
+
+
+#: pinocchio's colour of a visual without a URDF colour (RGBA).
+DEFAULT_COLOR = (0.9, 0.9, 0.9, 1.0)
+
+
+def replay_visual_model(robot, voxel: float = VOXEL_M) -> pin.GeometryModel:
+    """The robot's visual geometries for a replay, read from its URDF text without
+    loading a mesh file when every mesh's decimated copy is in the cache.
+
+    Each object has the name (``<link>_<k>``), parent joint and frame, placement (the
+    link's body frame composed with the visual ``<origin>``), mesh file, scale and colour
+    that :attr:`Robot.visual_model` gives; a mesh object holds an empty coal mesh, which
+    :func:`decimated_mesh` replaces by the file's mesh when its cache entry is gone.
+    Reading the COLLADA meshes of a UR arm takes ~0.3 s; this takes ~2 ms.  A URDF with
+    a visual this does not read (a relative mesh path, an unknown shape or link) or a
+    mesh not in the cache gets :attr:`Robot.visual_model`.
+    """
+    light = _urdf_visuals(robot)
+    if light is None:
+        return robot.visual_model
+    for obj in light.geometryObjects:
+        if isinstance(obj.geometry, coal.BVHModelBase):
+            cache = _cache_file(obj, voxel)
+            if cache is None or not cache.is_file():
+                return robot.visual_model
+    return light
+
+
+def _urdf_visuals(robot) -> pin.GeometryModel | None:
+    """:func:`replay_visual_model` from the URDF text, None for a visual it does not read."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(robot.urdf_xml)
+    except ET.ParseError:
+        return None
+    colors = {m.get("name"): _rgba(m) for m in root.findall("material")}
+    objs = []
+    for link in root.findall("link"):
+        visuals = link.findall("visual")
+        if not visuals:
+            continue
+        fid = robot.model.getFrameId(link.get("name"), pin.FrameType.BODY)
+        if fid >= len(robot.model.frames):
+            return None
+        frame = robot.model.frames[fid]
+        for k, visual in enumerate(visuals):
+            shape = _visual_shape(visual)
+            if shape is None:
+                return None
+            geometry, path, scale = shape
+            material = visual.find("material")
+            rgba = None
+            if material is not None:
+                rgba = _rgba(material) or colors.get(material.get("name"))
+            objs.append((fid, k, pin.GeometryObject(
+                f"{link.get('name')}_{k}", frame.parentJoint, fid,
+                frame.placement * _origin(visual), geometry, path, scale, False,
+                np.array(rgba or DEFAULT_COLOR))))
+    model = pin.GeometryModel()
+    for _, _, obj in sorted(objs, key=lambda item: item[:2]):  # pinocchio's order: frames'
+        model.addGeometryObject(obj)
+    return model
+
+
+def _rgba(material) -> tuple[float, ...] | None:
+    color = material.find("color")
+    if color is None or color.get("rgba") is None:
+        return None
+    return tuple(float(v) for v in color.get("rgba").split())
+
+
+def _origin(element) -> pin.SE3:
+    origin = element.find("origin")
+    if origin is None:
+        return pin.SE3.Identity()
+    xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in origin.get("rpy", "0 0 0").split()]
+    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz))
+
+
+def _visual_shape(visual) -> tuple[coal.CollisionGeometry, str, np.ndarray] | None:
+    """(coal geometry, mesh path, scale) of a URDF ``<visual>``; None if not read here."""
+    geometry = visual.find("geometry")
+    shapes = list(geometry) if geometry is not None else []
+    if len(shapes) != 1:
+        return None
+    shape, ones = shapes[0], np.ones(3)
+    if shape.tag == "mesh":
+        path = shape.get("filename", "")
+        if not Path(path).is_absolute() or not Path(path).is_file():
+            return None
+        scale = np.array([float(v) for v in shape.get("scale", "1 1 1").split()])
+        return coal.BVHModelOBBRSS(), path, scale
+    if shape.tag == "box":
+        return coal.Box(*[float(v) for v in shape.get("size").split()]), "BOX", ones
+    if shape.tag == "cylinder":
+        return (coal.Cylinder(float(shape.get("radius")), float(shape.get("length"))),
+                "CYLINDER", ones)
+    if shape.tag == "sphere":
+        return coal.Sphere(float(shape.get("radius"))), "SPHERE", ones
+    return None

@@ -159,8 +159,11 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
     import meshcat.geometry as g
     from meshcat.animation import Animation
 
+    from urrrt.viz.meshes import replay_visual_model
+
     robot = scene.robot
-    nodes = _draw_robot(vis, robot)
+    visual = replay_visual_model(robot)
+    nodes = _draw_robot(vis, robot, visual)
     x, y, z = CAMERA_POSITION  # the camera's parent frame is three.js y-up: (x, z, -y)
     vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
     vis["/Grid"].set_property("visible", False)  # the floor, if any, is drawn as a slab
@@ -191,7 +194,7 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
             vis["waypoints"][f"{i:03d}"].set_transform(_translation(robot.fk(q)[:3, 3]))
 
     tool_node = "tool_shape" if scene.tool is not None else None
-    gdata = pin.GeometryData(robot.visual_model)
+    gdata = pin.GeometryData(visual)
     data = robot.model.createData()
 
     def place_parts(target, q, k: int) -> None:
@@ -208,7 +211,7 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
 
     def place(target, q) -> None:
         pin.forwardKinematics(robot.model, data, q)
-        pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
+        pin.updateGeometryPlacements(robot.model, data, visual, gdata)
         for node, k in nodes:
             target[node].set_transform(gdata.oMg[k].homogeneous)
         if tool_node:
@@ -240,9 +243,10 @@ def build_scene(vis, scene, traj=None, path: np.ndarray | None = None, *,
         vis.set_animation(anim, play=True, repetitions=1000)
 
 
-def _draw_robot(vis, robot) -> list[tuple[str, int]]:
-    """Draw the robot's visual geometries, meshes decimated (:mod:`urrrt.viz.meshes`), at
-    ``<robot name>/visuals/<geometry name>`` (pinocchio's node names).
+def _draw_robot(vis, robot, visual: pin.GeometryModel) -> list[tuple[str, int]]:
+    """Draw the robot's visual geometries ``visual``, meshes decimated
+    (:mod:`urrrt.viz.meshes`), at ``<robot name>/visuals/<geometry name>`` (pinocchio's
+    node names).
 
     Returns:
         (node name, visual geometry index) of every geometry drawn.
@@ -253,7 +257,7 @@ def _draw_robot(vis, robot) -> list[tuple[str, int]]:
     from urrrt.viz.meshes import decimated_mesh
 
     nodes = []
-    for k, geom in enumerate(robot.visual_model.geometryObjects):
+    for k, geom in enumerate(visual.geometryObjects):
         mesh = decimated_mesh(geom)
         if mesh is not None:
             obj = g.TriangularMeshGeometry(*mesh)
@@ -261,7 +265,7 @@ def _draw_robot(vis, robot) -> list[tuple[str, int]]:
             # pinocchio.visualize takes 1.6 s to import: only for a primitive shape
             from pinocchio.visualize import MeshcatVisualizer
 
-            obj = MeshcatVisualizer(robot.model, None, robot.visual_model).loadPrimitive(geom)
+            obj = MeshcatVisualizer(robot.model, None, visual).loadPrimitive(geom)
         else:
             log.warning("visual geometry %s (%s) is not drawn", geom.name,
                         type(geom.geometry).__name__)
