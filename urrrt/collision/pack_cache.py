@@ -1,15 +1,17 @@
 """Disk cache of the robot mesh packs: each URDF mesh's sphere cover, hull, surface
 samples, sphere tree and convex pieces, built once per mesh file and code version.
 
-A fresh process otherwise rebuilds them from the meshes on every run (0.3 s for the
-UR5, about 2 s for the Robotiq UR5 of the MBM problems).  A pack depends only on the
+A fresh process otherwise rebuilds them from the meshes on every run (0.2-0.4 s of CPU
+for the UR5, 1.3 s for the Robotiq UR5 of the MBM problems; reading them takes 0.014 and
+0.045 s).  A pack depends only on the
 coal geometry pinocchio loaded, which depends only on the mesh file's bytes, its scale
 and the loader, and on the code that builds it.  So the key of one mesh is
 
 - :data:`PACK_FORMAT` (bumped when the stored layout changes),
 - the SHA-256 of the source files that build the pack (:data:`BUILDER_SOURCES`: any edit
   of them invalidates every entry, so a stale pack can never meet newer code),
-- the coal and numpy versions (the hull and the float results come from them),
+- the coal, numpy and scipy versions (the hulls come from coal's and scipy's qhull, every
+  float from numpy),
 - the geometry's class and scale, and the SHA-256 of the mesh file's bytes (a touched or
   copied file keeps its entry, any change of its content gets a new one; hashing the
   5 MB of the Robotiq meshes takes ~10 ms).
@@ -32,6 +34,7 @@ from typing import Any, TypeVar
 import coal
 import numpy as np
 import pinocchio as pin
+import scipy
 
 from urrrt.cache import cache_file, cache_root, file_digest, read_npz, write_npz
 from urrrt.collision.bvh import MeshTree
@@ -68,6 +71,7 @@ def mesh_key(obj: pin.GeometryObject, code: str | None = None) -> str | None:
     scale = ",".join(f"{s:.17g}" for s in np.asarray(obj.meshScale, dtype=float))
     return "|".join([f"pack format {PACK_FORMAT}", code or _code_digest(),
                      f"coal {coal.__version__}", f"numpy {np.__version__}",
+                     f"scipy {scipy.__version__}",
                      type(obj.geometry).__name__, scale, file_digest(path)])
 
 
