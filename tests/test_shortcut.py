@@ -21,6 +21,7 @@ from urrrt.kinematics.robot import Robot
 from urrrt.planning.plan import plan, rrt_connect
 from urrrt.planning.shortcut import (
     MAX_SMOOTH_WAYPOINTS,
+    PRUNE_SCAN,
     ShortcutSettings,
     prune,
     random_shortcut,
@@ -60,7 +61,8 @@ def test_prune_drops_collinear_waypoints_but_keeps_corners():
 @pytest.mark.parametrize("seed", range(8))
 def test_prune_on_maze_jumps_to_a_visible_waypoint_whose_successor_is_hidden(seed):
     """Each kept waypoint i jumps to an input waypoint j with i -> j free (exact maze
-    check) and i -> j + 1 blocked (or j last), never nearer than a linear scan's stop."""
+    check) and i -> j + 1 blocked (or j last), never nearer than a linear scan's stop;
+    within the scan of the farthest PRUNE_SCAN waypoints, j is the farthest visible one."""
     check = make_check(MAZE)
     path = run(rrt_connect, seed=seed).path
     out, checks = prune(path, check)
@@ -72,8 +74,11 @@ def test_prune_on_maze_jumps_to_a_visible_waypoint_whose_successor_is_hidden(see
         first_blocked = next((k for k in range(i + 2, len(path))
                               if not check(path[i], path[k])), len(path))
         assert j >= first_blocked - 1
+        if len(path) - 1 - j < PRUNE_SCAN:
+            assert not any(check(path[i], path[k]) for k in range(j + 1, len(path)))
     assert path_length(out) <= path_length(path) + 1e-12
-    assert checks <= (len(out) - 1) * (int(np.log2(len(path))) + 2)
+    # the scan of the PRUNE_SCAN farthest waypoints, then the bisection, per jump
+    assert checks <= (len(out) - 1) * (PRUNE_SCAN + int(np.log2(len(path))) + 2)
 
 
 @pytest.mark.parametrize("seed", range(8))

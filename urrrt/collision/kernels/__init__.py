@@ -24,6 +24,10 @@ Modules, by job:
 * :mod:`~urrrt.collision.kernels.search`: RRT-Connect's search loop on
   :func:`certify_motion` (:func:`~urrrt.collision.kernels.search.rrt_connect_search`,
   driven by :mod:`urrrt.planning.compiled`);
+* :mod:`~urrrt.collision.kernels.shortcut`: the shortcut's pruning and random
+  shortcutting on :func:`certify_motion`
+  (:func:`~urrrt.collision.kernels.shortcut.shortcut_run`, driven by
+  :mod:`urrrt.planning.shortcut`);
 * :mod:`~urrrt.collision.kernels.cache`: keeps numba's on-disk cache fresh for the
   package as a whole.
 """
