@@ -39,9 +39,10 @@ MAX_SMOOTH_WAYPOINTS = 10_000
 #: end (one free check per jump) beats bisecting (about half of its checks free) on the
 #: short paths RRT-Connect returns; the bisection keeps long paths at log2 N checks.
 PRUNE_SCAN = 16
-#: Segments the compiled shortcut certifies between two looks at the clock (a long free
-#: segment takes up to ~0.5 ms, so the time limit is kept to a few ms).
-CHECKS_PER_CALL = 8
+#: Segments the compiled shortcut certifies between two looks at the clock: a long free
+#: segment takes up to ~0.5 ms, so the time limit is kept to ~10 ms; a call costs ~0.1 ms
+#: of numba's argument typing, so fewer looks save time (most shortcuts need one).
+CHECKS_PER_CALL = 32
 #: Verdicts the compiled shortcut remembers within one call (later ones are checked again).
 MEMO_SIZE = 512
 
