@@ -17,7 +17,7 @@ from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Sphere
 from urrrt.errors import TrajectoryCollision
 from urrrt.kinematics.robot import Robot
-from urrrt.timing.certify import ChordChecker, certify_curve, derived_checker
+from urrrt.timing.certify import ChordChecker, certify_curve
 from urrrt.timing.curves import BlendedPath, blend_radius, curvature, spline_path
 from urrrt.timing.retime import RetimeSettings, _Clock, _retime_once, retime
 from urrrt.timing.trajectory import remove_duplicates
@@ -142,12 +142,12 @@ def test_deviation_bound_holds_on_dense_samples(kind):
 
 
 def test_a_margin_checker_keeps_the_margin_on_every_pair(robot):
-    """What derived_checker(margin) certifies keeps at least the margin on every pair,
+    """What MotionChecker.derived(margin) certifies keeps at least the margin on every pair,
     self pairs included (independent exact distances along the segment)."""
     obstacles = (Box("crate", (0.45, 0.1, 0.3), (0.2, 0.2, 0.6)),)
     scene = Scene(robot, obstacles, padding=0.0)
     margin = 0.005  # below the 19.8 mm that wrist_2_link and ee_link always keep
-    checker = derived_checker(scene.checker, margin=margin)
+    checker = scene.checker.derived(margin=margin)
     truth = build_truth(robot, obstacles)
     rng = np.random.default_rng(7)
     certified = rejected_by_margin = 0

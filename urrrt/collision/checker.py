@@ -37,6 +37,7 @@ See ``docs/collision.md`` for the derivation and the figures.
 
 from __future__ import annotations
 
+import copy
 import logging
 import weakref
 from dataclasses import dataclass
@@ -57,7 +58,7 @@ from urrrt.collision.pieces import (
     hull_graph,
     mesh_pieces,
 )
-from urrrt.errors import SceneError
+from urrrt.errors import InvalidArgument, SceneError
 from urrrt.kinematics.robot import joint_axis_local
 
 log = logging.getLogger(__name__)
@@ -269,6 +270,51 @@ class MotionChecker:
         self.stats = CheckerStats()
         self._work.stats[:] = 0
         self._work.memo_valid[0] = 0
+
+    def derived(self, scene=None, margin: float = 0.0,
+                min_step: float | None = None) -> MotionChecker:
+        """A checker for ``scene`` -- the robot, obstacles and tool of this checker's scene
+        with its own padding -- in which every pair, self pairs included, must also keep
+        ``margin`` m more than its padding, and which gives up below ``min_step`` rad.
+
+        Padding enters a checker only through its pairs' padding and coal's security margin,
+        so the copy shares this checker's packed robot, obstacles, hulls and surface
+        (read-only) and has its own pair padding and workspace.  For the same scene it
+        shares the pinocchio/coal data too (each coal query sets the placements first; like
+        this checker, it is for one thread); for another scene it has data whose security
+        margin is that scene's padding.  Its coal fallback stays sound: a pair coal finds
+        apart is given ``distance - padding - margin``, which blocks the motion when it is
+        not positive.  A smaller ``min_step`` only lets the bisection go deeper before it
+        rejects a segment (more work, never a different "free").
+
+        Args:
+            scene: default this checker's scene.  margin: >= 0, m.
+            min_step: > 0, rad (default: this checker's).
+
+        Raises:
+            InvalidArgument: ``scene`` has other collision pairs, or a bad margin/min_step.
+        """
+        scene = self.scene if scene is None else scene
+        pairs = self.model.pairs
+        if len(scene.geom_model.collisionPairs) != len(pairs.kind):
+            raise InvalidArgument("the scene's collision pairs differ from the checker's: "
+                                  "derive only for the same robot, obstacles and tool")
+        min_step = self.min_step if min_step is None else float(min_step)
+        if not (margin >= 0.0 and min_step > 0.0):
+            raise InvalidArgument(f"margin must be >= 0 m and min_step > 0 rad, got {margin} "
+                                  f"and {min_step}")
+        padding = np.where(pairs.kind == kn.PAIR_SELF, 0.0, scene.padding) + float(margin)
+        out = copy.copy(self)
+        out.scene = scene
+        out.min_step = min_step
+        out.model = self.model._replace(pairs=pairs._replace(padding=padding))
+        out._work = kn.make_workspace(out.model, out.max_nodes)
+        out._args = kn.pack_args(out.model, out._work)
+        if scene is not self.scene:
+            out._data = scene.robot.model.createData()
+            out._gd = _exact_geometry_data(scene)
+        out.reset_stats()
+        return out
 
 
 # ------------------------------------------------------------------ packing

@@ -17,18 +17,27 @@ chords between nodes ``s_0 < s_1 < ... < s_m``:
   the padding.  On lines (``kappa = 0``) the chord *is* the curve and is checked with no
   margin.
 
+A chord is checked with the smallest margin of the ladder ``DEVIATION_MARGIN x 2^-k``
+that covers its own deviation bound.  A curved chord that fails is split (at the
+middle node, or an interval into finer chords), which quarters its deviation and so its
+margin, until it passes or :data:`MAX_SPLIT_DEPTH` is reached: a link passing closer
+than 1 mm to another (the UR5's ee_link box 0.5-2 mm from forearm_link on the legacy
+demo) is proven with a margin below that distance.  A straight stretch that the checker
+cannot prove is given to :meth:`ChordChecker.check_line`: it lies on a segment of the
+planned polyline, and the whole segment (what the planner certified) is checked, then
+the stretch with a bisection that may go down to :data:`FINE_MIN_STEP`; only if both
+fail (and the caller asks for it) is it checked densely.
+
 A trajectory's samples lie on its pieces (``q[k] = piece(s[k])``, checked to
 :data:`SAMPLE_TOL`), so the chords between consecutive samples -- what a controller
 streams -- lie in the same convex tube of radius ``delta`` around the covering chord,
-and are proven with the curve.  The margin is :data:`DEVIATION_MARGIN`; where two
-consecutive samples are so far apart on a curved stretch that their chord leaves the
-curve by more, the curve between them is proven with finer chords and the straight
-step between the samples as a segment of its own.
+and are proven with the curve.  Covering chords end at samples; where one interval
+between two samples is split, the straight step between the samples is proven as a
+segment of its own.
 """
 
 from __future__ import annotations
 
-import copy
 import logging
 import math
 import time
@@ -36,63 +45,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from urrrt.collision import kernels as kn
-from urrrt.collision.checker import CheckerStats, MotionChecker, _exact_geometry_data
-from urrrt.timing.curves import curvature, curve_nodes, kinks
+from urrrt.collision.checker import MotionChecker
+from urrrt.timing.curves import BlendedPath, curvature, curve_nodes, kinks
 
 log = logging.getLogger(__name__)
 
-#: Margin (m) a curved chord is certified with: the curve may leave the chord by up to
-#: this much at the largest lever arm.
+#: Largest margin (m) a curved chord is certified with; the margins used are this times
+#: 2^-k, the smallest that covers the chord's deviation (k <= :data:`MAX_HALVINGS`).
 DEVIATION_MARGIN = 1e-3
+#: Halvings of DEVIATION_MARGIN in the margin ladder (the smallest margin is 0.95 nm).
+MAX_HALVINGS = 20
+#: Times a curved chord that fails is split before it is given up: each split quarters
+#: its deviation bound (1 mm down to 15 nm of margin).
+MAX_SPLIT_DEPTH = 8
 #: Largest distance (rad, L2) of a trajectory sample from its curve point counted as on it;
 #: it is added to the chord's deviation.
 SAMPLE_TOL = 1e-9
-#: Fraction of DEVIATION_MARGIN the curvature term may use (the rest covers SAMPLE_TOL).
+#: Fraction of DEVIATION_MARGIN the curvature term of a merged chord may use (the rest
+#: covers SAMPLE_TOL).
 _BUDGET = 0.9
-#: Joint step of the dense exact check of a straight stretch the checker cannot prove, rad
-#: (the benchmark's validation step).
-DENSE_LINE_STEP = 0.005
+#: Joint step of every dense exact check: the benchmark's validation step, and the last
+#: resort of :meth:`ChordChecker.check_line`, rad.
+DENSE_STEP = 0.005
+#: Smallest joint step (rad) of the bisection :meth:`ChordChecker.check_line` retries a
+#: straight stretch with (the scene's checker stops at its ``min_step``, 1e-3 rad).
+FINE_MIN_STEP = 1e-5
 #: Chords certified between two looks at the clock.
 _CLOCK_EVERY = 64
-
-
-def derived_checker(checker: MotionChecker, scene=None, margin: float = 0.0) -> MotionChecker:
-    """A checker for ``scene`` -- the robot, obstacles and tool of ``checker.scene`` with
-    its own padding -- in which every pair, self pairs included, must also keep
-    ``margin`` m more than its padding.
-
-    Padding enters a checker only through its pairs' padding and coal's security margin
-    (docs/collision.md), so the copy shares ``checker``'s packed robot, obstacles, hulls
-    and surface (read-only) and has its own pair padding and workspace.  For the same
-    scene it shares ``checker``'s pinocchio/coal data too (each coal query sets the
-    placements first; like ``checker``, it is for one thread); for another scene it has
-    data whose security margin is that scene's padding.  Its coal fallback stays sound: a
-    pair coal finds apart is given ``distance - padding - margin``, which blocks the
-    motion when it is not positive.
-
-    Args:
-        checker: a built checker.  scene: default ``checker.scene``.  margin: >= 0, m.
-
-    Raises:
-        ValueError: ``scene`` has other collision pairs than ``checker.scene``.
-    """
-    scene = checker.scene if scene is None else scene
-    pairs = checker.model.pairs
-    if len(scene.geom_model.collisionPairs) != len(pairs.kind):
-        raise ValueError("the scene's collision pairs differ from the checker's")
-    padding = np.where(pairs.kind == kn.PAIR_SELF, 0.0, scene.padding) + float(margin)
-    out = copy.copy(checker)
-    out.scene = scene
-    out.model = checker.model._replace(pairs=pairs._replace(padding=padding))
-    out._work = kn.make_workspace(out.model, out.max_nodes)
-    out._args = kn.pack_args(out.model, out._work)
-    if scene is not checker.scene:
-        out._data = scene.robot.model.createData()
-        out._gd = _exact_geometry_data(scene)
-    out.stats = CheckerStats()
-    out.reset_stats()
-    return out
 
 
 class ChordChecker:
@@ -112,24 +91,36 @@ class ChordChecker:
         self.dense_lines = dense_lines
         #: straight stretches :meth:`check_line` checked densely
         self.dense_lines_used = 0
+        #: straight stretches :meth:`check_line` proved through their planned segments
+        self.segment_lines_used = 0
+        #: straight stretches :meth:`check_line` proved with the fine bisection
+        self.fine_lines_used = 0
         if source is None:
             self.base = scene.checker
         else:
-            self.base = source if source.scene is scene else derived_checker(source, scene)
+            self.base = source if source.scene is scene else source.derived(scene)
         weight = self.base.model.pairs.weight
         #: largest |W[p]|_2 over the pairs, m/rad (0 without pairs)
         self.lever = float(np.linalg.norm(weight, axis=1).max()) if len(weight) else 0.0
         self._margins: dict[float, MotionChecker] = {}
+        self._fine: MotionChecker | None = None
+        self._segments: dict[bytes, bool] = {}
 
     def margin(self, deviation: float) -> float | None:
         """The margin (m) a chord leaving the curve by ``deviation`` rad is checked with:
-        0 for 0, DEVIATION_MARGIN where it covers ``lever x deviation``, else None (the
-        chord must be split: a larger margin would soon exceed the smallest distance of
-        the arm's own links, 19.8 mm between the UR5's wrist_2_link and ee_link)."""
+        0 for 0, else the smallest ``DEVIATION_MARGIN x 2^-k`` (k <= MAX_HALVINGS) that
+        covers ``lever x deviation``; None above DEVIATION_MARGIN (the chord must be split:
+        a larger margin would soon exceed the smallest distance of the arm's own links,
+        19.8 mm between the UR5's wrist_2_link and ee_link)."""
         need = self.lever * deviation
         if need <= 0.0:
             return 0.0
-        return DEVIATION_MARGIN if need <= DEVIATION_MARGIN else None
+        if need > DEVIATION_MARGIN:
+            return None
+        k = min(int(math.log2(DEVIATION_MARGIN / need)), MAX_HALVINGS)
+        while k > 0 and math.ldexp(DEVIATION_MARGIN, -k) < need:
+            k -= 1
+        return math.ldexp(DEVIATION_MARGIN, -k)
 
     def step(self, kappa: float) -> float:
         """Longest chord (rad of s) whose deviation at curvature kappa (1/rad) is covered by
@@ -143,29 +134,58 @@ class ChordChecker:
         if margin <= 0.0:
             return self.base.check_motion(q_a, q_b)
         if margin not in self._margins:
-            self._margins[margin] = derived_checker(self.base, margin=margin)
+            self._margins[margin] = self.base.derived(margin=margin)
         return self._margins[margin].check_motion(q_a, q_b)
 
-    def check_line(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
-        """The last word on a straight stretch of a curve that another checker could not
-        prove: certified here, else -- with ``dense_lines`` -- the dense exact check of
-        this scene at :data:`DENSE_LINE_STEP` rad, counted in :attr:`dense_lines_used`.
+    def check_line(self, q_a: np.ndarray, q_b: np.ndarray,
+                   segments: list[tuple[np.ndarray, np.ndarray]] | tuple = ()) -> bool:
+        """The last word on a straight stretch q_a -> q_b (rad) that :meth:`check` could not
+        prove at margin 0.
 
-        A straight stretch of a retimed curve lies on a segment of the planned path.  The
-        planner certified that segment, but a stretch of it (the shortcut cuts segments
-        at interpolated points) is not always certified again: the checker's bisection
-        starts from other nodes, and stops at ``min_step`` where a hull bound stays
-        negative (seen on the demo: forearm_link 10.3 mm from the wall, unpadded).
+        In order: the planned ``segments`` it lies on (pairs of
+        (6,) rad ends, each proven whole, once per checker: a stretch of a segment proven
+        free is free); the stretch with a bisection that goes down to
+        :data:`FINE_MIN_STEP` (the checker stops at 1e-3 rad, where a link passes within
+        about a millimetre of another); then -- with ``dense_lines`` -- the dense exact
+        check of this scene at :data:`DENSE_STEP` rad, counted in :attr:`dense_lines_used`.
+
+        The planner certified each segment of its path, but a stretch of one is not always
+        certified again: the bisection starts from other nodes and stops at ``min_step``
+        where a bound stays negative (seen on the legacy demo: ee_link 0.5-2 mm from
+        forearm_link, a self pair, never padded).
         """
-        if self.check(q_a, q_b, 0.0):
+        if self.segments_free(segments):
+            self.segment_lines_used += 1
+            return True
+        if self._fine is None:
+            self._fine = self.base.derived(min_step=FINE_MIN_STEP)
+        if self._fine.check_motion(q_a, q_b):
+            self.fine_lines_used += 1
             return True
         if not self.dense_lines:
             return False
         self.dense_lines_used += 1
         log.info("a straight stretch the checker cannot prove free is checked densely at "
-                 "%g rad (no padding)", DENSE_LINE_STEP)
-        return bool(self.scene.unpadded().dense_check(np.array([q_a, q_b]),
-                                                      DENSE_LINE_STEP).ok)
+                 "%g rad (no padding)", DENSE_STEP)
+        return bool(self.scene.unpadded().dense_check(np.array([q_a, q_b]), DENSE_STEP).ok)
+
+    def segments_free(self, segments: list[tuple[np.ndarray, np.ndarray]] | tuple) -> bool:
+        """Whether every segment (pair of (6,) rad ends) is certified free at margin 0
+        (False for none); each verdict is kept, so a segment is certified once."""
+        if not len(segments):
+            return False
+        for q_a, q_b in segments:
+            key = np.concatenate([q_a, q_b]).tobytes()
+            if key not in self._segments:
+                self._segments[key] = self.check(q_a, q_b, 0.0)
+            if not self._segments[key]:
+                return False
+        return True
+
+    def known_free(self, segments: list[tuple[np.ndarray, np.ndarray]] | tuple) -> bool:
+        """Whether every segment is already known free (by :meth:`segments_free`); no check."""
+        return bool(len(segments)) and all(
+            self._segments.get(np.concatenate([a, b]).tobytes(), False) for a, b in segments)
 
     def sphere_bounds(self, q: np.ndarray) -> np.ndarray:
         """(P,) m: lower bounds of (distance - padding) of every pair at q (6,) rad."""
@@ -190,14 +210,16 @@ class Uncertified:
 
 
 def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | None = None,
-                  deadline: float = math.inf,
-                  fallback: ChordChecker | None = None) -> Uncertified | None:
+                  deadline: float = math.inf, fallback: ChordChecker | None = None,
+                  depth: int = 0) -> Uncertified | None:
     """Prove ``curve`` free between the nodes ``s`` (and, with ``q``, the chords between
     consecutive points ``q``); see the module docstring.
 
     Consecutive nodes are merged into one chord while its deviation bound stays within
     :data:`DEVIATION_MARGIN` (a stretch of lines, any length, is one chord); a chord
     ends at every kink of the curve, and an interval with a kink inside is never proven.
+    A curved chord that fails is split at its middle node; a single interval into finer
+    chords (:func:`_split`), at most :data:`MAX_SPLIT_DEPTH` times.
 
     Args:
         checker: the scene's :class:`ChordChecker`.
@@ -207,6 +229,7 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         deadline: ``time.perf_counter()`` value after which :class:`TimeoutError` is raised.
         fallback: a straight chord ``checker`` cannot prove is given to its
             :meth:`ChordChecker.check_line` (retiming: the unpadded scene).
+        depth: splits already made above these nodes.
 
     Returns:
         None when every chord is certified, else the first :class:`Uncertified` chord.
@@ -225,8 +248,39 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
             raise ValueError(f"point {k} lies {eps[k]:.3g} rad off the curve (> {SAMPLE_TOL:g})")
     kappa = curvature(curve, s)
     stop = np.isin(s, kinks(curve))
+    checks = [0]
+    tried = [0.0]
+
+    def prove(i: int, j: int) -> bool:
+        """Whether the chord of nodes i..j (covering the point chords between them) is
+        proven, splitting it where a curved chord fails."""
+        if checks[0] % _CLOCK_EVERY == 0 and time.perf_counter() > deadline:
+            raise TimeoutError("certification stopped at its deadline")
+        checks[0] += 1
+        k_max = float(kappa[i:j].max())
+        if not math.isfinite(k_max):
+            return False
+        deviation = k_max * (s[j] - s[i]) ** 2 / 8.0 + float(eps[i:j + 1].max())
+        margin = checker.margin(deviation)
+        if margin == 0.0:  # a straight stretch: no finer chord is closer to it
+            tried[0] = 0.0
+            segments = _segments(curve, s[i], s[j])
+            if checker.known_free(segments) or checker.check(c[i], c[j], 0.0) or \
+                    checker.segments_free(segments):
+                return True
+            return fallback is not None and fallback.check_line(c[i], c[j], segments)
+        if margin is not None:
+            tried[0] = margin
+            if checker.check(c[i], c[j], margin):
+                return True
+        if j - i >= 2:
+            mid = (i + j) // 2
+            return prove(i, mid) and prove(mid, j)
+        tried[0] = DEVIATION_MARGIN if margin is None else margin
+        return _split(checker, curve, s[i], s[j], k_max, q, i, deadline, fallback, depth)
+
     m = len(s)
-    i, n_chords = 0, 0
+    i = 0
     while i < m - 1:
         j, k_max = i + 1, float(kappa[i])
         while j < m - 1 and not stop[j]:
@@ -234,37 +288,31 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
             if k_next > 0.0 and (s[j + 1] - s[i]) > checker.step(k_next):
                 break
             k_max, j = k_next, j + 1
-        deviation = k_max * (s[j] - s[i]) ** 2 / 8.0 + float(eps[i:j + 1].max())
-        margin = checker.margin(deviation)
-        if n_chords % _CLOCK_EVERY == 0 and time.perf_counter() > deadline:
-            raise TimeoutError("certification stopped at its deadline")
-        if margin is None:  # one interval, too curved for the margin (j == i + 1)
-            ok = _split(checker, curve, s[i], s[j], k_max, q, i, deadline, fallback)
-            margin = DEVIATION_MARGIN
-        else:
-            ok = checker.check(c[i], c[j], margin)
-        if not ok and margin == 0.0 and fallback is not None:
-            ok = fallback.check_line(c[i], c[j])
-        if not ok:
-            return Uncertified(i, j, float(s[i]), float(s[j]), margin)
-        n_chords += 1
+        if not prove(i, j):
+            return Uncertified(i, j, float(s[i]), float(s[j]), tried[0])
         i = j
     return None
 
 
+def _segments(curve, s0: float, s1: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The planned segments whose lines hold ``curve`` on [s0, s1] (none on a spline)."""
+    return curve.line_segments(s0, s1) if isinstance(curve, BlendedPath) else []
+
+
 def _split(checker: ChordChecker, curve, s0: float, s1: float, kappa: float,
            q: np.ndarray | None, i: int, deadline: float,
-           fallback: ChordChecker | None) -> bool:
-    """An interval whose chord leaves the curve by more than the margin covers: the
-    curve on [s0, s1] as finer chords, and the straight step between the two points
-    ``q[i], q[i + 1]`` (when given) as a segment of its own."""
-    if not math.isfinite(kappa):
+           fallback: ChordChecker | None, depth: int) -> bool:
+    """One interval whose chord could not be proven: the curve on [s0, s1] as finer chords
+    (at least two, each within the margin ladder), and the straight step between the two
+    points ``q[i], q[i + 1]`` (when given) as a segment of its own."""
+    if not math.isfinite(kappa) or depth >= MAX_SPLIT_DEPTH:
+        return False
+    if q is not None and not (checker.check(q[i], q[i + 1], 0.0) or (
+            fallback is not None and fallback.check_line(q[i], q[i + 1]))):
         return False
     n = max(2, math.ceil((s1 - s0) / checker.step(kappa)))
-    if q is not None and not checker.check(q[i], q[i + 1], 0.0):
-        return False
     return certify_nodes(checker, curve, np.linspace(s0, s1, n + 1), None, deadline,
-                         fallback) is None
+                         fallback, depth + 1) is None
 
 
 def certify_curve(checker: ChordChecker, curve, deadline: float = math.inf,

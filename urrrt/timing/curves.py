@@ -91,6 +91,7 @@ class BlendedPath:
             )
         kinds: list[int] = []
         data: list[tuple] = []
+        segment: list[int] = []  # the waypoint segment a line lies on, -1 for an arc
         s_breaks = [0.0]
         #: For each blended interior corner i: (s0, s1) of its arc.
         self.corner_spans: dict[int, tuple[float, float]] = {}
@@ -103,17 +104,20 @@ class BlendedPath:
             if length > 1e-12:  # two blends may meet exactly mid-segment
                 kinds.append(0)
                 data.append((p_start, p_end, u))
+                segment.append(i)
                 s_breaks.append(s_breaks[-1] + length)
             p_start = self.waypoints_q[i + 1]
             if arc is not None:
                 A, u1, nrm, R, theta, B = arc
                 kinds.append(1)
                 data.append((A, u1, nrm, R))
+                segment.append(-1)
                 s_breaks.append(s_breaks[-1] + R * theta)
                 self.corner_spans[i + 1] = (s_breaks[-2], s_breaks[-1])
                 p_start = B
         self._kinds = np.array(kinds)
         self._data = data
+        self._segment = segment
         self.s_breaks = np.array(s_breaks)
         #: path parameters (rad) where two lines meet at an angle (a sharp corner: the
         #: curve is not C^1 there)
@@ -159,6 +163,22 @@ class BlendedPath:
             out[s >= self.s_breaks[-1]] = self.waypoints_q[-1]
             out[s <= 0.0] = self.waypoints_q[0]
         return out[0] if scalar else out
+
+    def line_segments(self, s0: float, s1: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The waypoint segments ``(waypoints[i], waypoints[i + 1])`` (each (6,) rad) whose
+        lines hold the curve on ``[s0, s1]`` (rad), in order; [] when it meets an arc.
+
+        Where the curve is a line it is a stretch of a segment of the polyline (the curve
+        point is ``p0 + frac (p1 - p0)`` on a line from a waypoint or arc end to the next),
+        so a proof that those whole segments are free covers the curve on [s0, s1].
+        """
+        last = len(self._kinds) - 1
+        k0 = min(max(int(np.searchsorted(self.s_breaks, s0, side="right")) - 1, 0), last)
+        k1 = min(max(int(np.searchsorted(self.s_breaks, s1, side="left")) - 1, k0), last)
+        if any(self._kinds[k] != 0 for k in range(k0, k1 + 1)):
+            return []
+        wp = self.waypoints_q
+        return [(wp[self._segment[k]], wp[self._segment[k] + 1]) for k in range(k0, k1 + 1)]
 
     def max_abs_velocity(self, s: np.ndarray) -> np.ndarray:
         """Exact maximum of every ``|dq_j/ds|`` over each interval of ``s``.

@@ -26,7 +26,7 @@ from urrrt.collision.clearance import ObstacleClearance
 from urrrt.collision.scene import DenseCheck, Scene, dense_state_count
 from urrrt.errors import InvalidArgument, RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
-from urrrt.timing.certify import DENSE_LINE_STEP, SAMPLE_TOL, ChordChecker, certify_nodes
+from urrrt.timing.certify import DENSE_STEP, SAMPLE_TOL, ChordChecker, certify_nodes
 from urrrt.timing.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -35,8 +35,6 @@ log = logging.getLogger(__name__)
 VERIFY_TOL = 1e-6
 #: Endpoint tolerance of a valid path, rad per joint (bench/README.md).
 ENDPOINT_TOL = 1e-6
-#: Largest joint step between densely checked states, rad.
-DENSE_STEP = 0.005
 #: Most samples of a trajectory urrrt makes, verifies or exports.  The arrays take
 #: 160 bytes a sample (t, s, q, qd, qdd); the collision proof bounds every sample (about
 #: 10 us a bounded configuration) and export writes every sample.
@@ -227,7 +225,7 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
         for k in range(len(q) - 1):
             if k % 64 == 0 and time.perf_counter() > deadline:
                 raise TimeoutError
-            if not chords.check_line(q[k], q[k + 1]):
+            if not (chords.check(q[k], q[k + 1], 0.0) or chords.check_line(q[k], q[k + 1])):
                 raise _unproven(free, traj, k, k + 1, 0.0)
             n += 1
     except TimeoutError:
@@ -399,10 +397,12 @@ def trajectory_clearance(scene: Scene, traj: Trajectory, *,
             "lower_bound_m": fig.lower_bound if math.isfinite(fig.lower_bound) else None,
             "padding_m": scene.padding, "certified_chords": n_chords,
             "dense_checked_lines": chords.dense_lines_used,
+            "segment_proven_lines": chords.segment_lines_used,
+            "fine_proven_lines": chords.fine_lines_used,
             "how": "collision-free proven by the certified motion checker on the unpadded "
                    f"meshes ({n_chords} sample chords covered, the curve between samples "
                    f"included; {chords.dense_lines_used} straight stretch(es) it could not "
-                   f"prove checked densely at {DENSE_LINE_STEP} rad); clearance: exact coal "
+                   f"prove checked densely at {DENSE_STEP} rad); clearance: exact coal "
                    "distance of the moving links and tool to the obstacles, minimised over "
                    f"the {m} samples at {traj.rate_hz:g} Hz through the checker's lower "
                    f"bounds ({queries} exact pair distances)"}
