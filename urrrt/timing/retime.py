@@ -77,8 +77,10 @@ METHODS = ("auto", "linear-blend", "spline")
 LIMIT_MARGIN = 1e-3
 _MAX_REPAIRS = 12
 _SHRINK = 0.3
-#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing.
-LINE_GRID_FACTOR = 2.5
+#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing (0.1 rad
+#: at the usual 0.02: on the public set's paths 30 % fewer gridpoints than at 2.5, and
+#: toppra's time with them, for durations 0.03 % longer on average, 0.11 % at most).
+LINE_GRID_FACTOR = 5.0
 #: Gridpoints at the arc spacing next to each end of a BlendedPath.
 END_GRID_STEPS = 10
 #: Most toppra gridpoints of one curve (toppra needs about 1.4 kB and 70 us a gridpoint;
@@ -481,11 +483,11 @@ def _gridpoints(curve) -> np.ndarray:
     if isinstance(curve, BlendedPath):
         # On a line q' is constant and q'' = 0: toppra's constraints are the same at every
         # gridpoint, and the time-optimal x = sd^2 is piecewise linear in s there, which
-        # its constant-acceleration intervals represent; a coarser grid costs (almost) no
-        # time (the same durations to the 8 ms period on the bench) and toppra's time is
-        # proportional to the gridpoints.  Near the two ends, where the piece starts and
-        # stops at rest, the grid stays at ds: the accelerating stretch can be shorter
-        # than a coarse interval at low scales.
+        # its constant-acceleration intervals represent but for the interval where the
+        # profile turns from accelerating to cruising or braking; a coarser grid costs
+        # little time and toppra's time is proportional to the gridpoints.  Near the two
+        # ends, where the piece starts and stops at rest, the grid stays at ds: the
+        # accelerating stretch can be shorter than a coarse interval at low scales.
         ends = np.arange(0.0, min(END_GRID_STEPS * ds, 0.5 * s_end), ds)
         grid = np.unique(np.concatenate([curve.gridpoints(ds, line_ds=LINE_GRID_FACTOR * ds),
                                          ends, s_end - ends]))

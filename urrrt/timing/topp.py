@@ -7,6 +7,8 @@ path is actually retimed.  Units: rad, rad/s, rad/s^2, m/s.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import toppra
 import toppra.algorithm
@@ -76,6 +78,24 @@ class TcpSpeedConstraint(toppra.constraint.JointVelocityConstraint):
         return None, None, None, None, None, None, xbound
 
 
+@functools.lru_cache(maxsize=32)
+def joint_constraints(v_lim: tuple[float, ...], a_lim: tuple[float, ...],
+                      interval_velocity: bool) -> tuple:
+    """The joint velocity and acceleration constraints of one set of limits, built once:
+    a toppra constraint is a function of the path and gridpoints it is given (nothing of a
+    solve is stored on it), and building one formats its limits into strings (about a
+    fifth of a short solve).
+
+    Args:
+        v_lim, a_lim: (6,) symmetric limits as tuples, rad/s and rad/s^2.
+        interval_velocity: see :func:`solve`.
+    """
+    velocity = (IntervalVelocityConstraint if interval_velocity
+                else toppra.constraint.JointVelocityConstraint)
+    return (velocity(np.array(v_lim)), toppra.constraint.JointAccelerationConstraint(
+        np.array(a_lim), discretization_scheme=toppra.constraint.DiscretizationType.Interpolation))
+
+
 def solve(curve, v_lim: np.ndarray, a_lim: np.ndarray, grid: np.ndarray, interval_velocity: bool,
           tcp_limit=None) -> tuple[np.ndarray | None, object]:
     """One TOPP-RA solve from rest to rest (seidel solver wrapper).
@@ -96,15 +116,9 @@ def solve(curve, v_lim: np.ndarray, a_lim: np.ndarray, grid: np.ndarray, interva
         Exception: whatever toppra raises (ValueError, AssertionError, its own errors);
             the caller wraps it.
     """
-    velocity = (IntervalVelocityConstraint if interval_velocity
-                else toppra.constraint.JointVelocityConstraint)
-    constraints = [
-        velocity(np.asarray(v_lim, dtype=float)),
-        toppra.constraint.JointAccelerationConstraint(
-            np.asarray(a_lim, dtype=float),
-            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
-        ),
-    ]
+    constraints = list(joint_constraints(tuple(np.asarray(v_lim, dtype=float).tolist()),
+                                         tuple(np.asarray(a_lim, dtype=float).tolist()),
+                                         interval_velocity))
     if tcp_limit is not None:
         constraints.append(TcpSpeedConstraint(tcp_limit))
     algo = toppra.algorithm.TOPPRA(constraints, curve, gridpoints=grid, solver_wrapper="seidel")
