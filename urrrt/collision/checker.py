@@ -138,6 +138,7 @@ class MotionChecker:
         self._args = kn.pack_args(self.model, self._work)
         self._data = scene.robot.model.createData()
         self._gd = _exact_geometry_data(scene)
+        self._derived: dict = {}  # (id(scene), margin, min_step) -> (scene, derived checker)
         self._load_kernels()
         self.reset_stats()
 
@@ -285,7 +286,8 @@ class MotionChecker:
         margin is that scene's padding.  Its coal fallback stays sound: a pair coal finds
         apart is given ``distance - padding - margin``, which blocks the motion when it is
         not positive.  A smaller ``min_step`` only lets the bisection go deeper before it
-        rejects a segment (more work, never a different "free").
+        rejects a segment (more work, never a different "free").  Each derived checker is
+        built once and kept by this one (for this thread, like it).
 
         Args:
             scene: default this checker's scene.  margin: >= 0, m.
@@ -303,8 +305,12 @@ class MotionChecker:
         if not (margin >= 0.0 and min_step > 0.0):
             raise InvalidArgument(f"margin must be >= 0 m and min_step > 0 rad, got {margin} "
                                   f"and {min_step}")
+        key = (id(scene), float(margin), min_step)
+        if key in self._derived:
+            return self._derived[key][1]
         padding = np.where(pairs.kind == kn.PAIR_SELF, 0.0, scene.padding) + float(margin)
         out = copy.copy(self)
+        out._derived = {}
         out.scene = scene
         out.min_step = min_step
         out.model = self.model._replace(pairs=pairs._replace(padding=padding))
@@ -314,6 +320,7 @@ class MotionChecker:
             out._data = scene.robot.model.createData()
             out._gd = _exact_geometry_data(scene)
         out.reset_stats()
+        self._derived[key] = (scene, out)
         return out
 
 
