@@ -195,7 +195,6 @@ def retime(
             verification; the message says what to try.
     """
     settings = settings or RetimeSettings()
-    clock = _Clock(time.perf_counter(), settings.time_limit_s)
     rate_hz, method, blend_deviation = settings.rate_hz, settings.method, settings.blend_deviation
     path = _check_path(robot, path)
     if scene is None:
@@ -213,6 +212,10 @@ def retime(
     if scene is not None:
         padded = ChordChecker(scene)
         chords = _Chords(padded, ChordChecker(scene.unpadded(), padded.base, dense_lines=True))
+    # The time limit counts from here: building the checkers is set-up, and on the first
+    # run after an install it includes numba compiling the kernels (minutes on a busy
+    # machine), which must not eat the retiming budget.
+    clock = _Clock(time.perf_counter(), settings.time_limit_s)
     for attempt, deviation in enumerate(deviations):
         try:
             traj = _retime_once(robot, path, waypoints, chords, used, deviation, settings,
