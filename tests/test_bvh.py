@@ -136,23 +136,19 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
     collision verdicts are coal's."""
     scene = gripper_scene
     model = scene.checker.model
-    gm = scene.geom_model
-    gd = pin.GeometryData(gm)
-    data = robot.model.createData()
+    objs, exact = scene.geometry_objects, scene.queries()
     pad = scene.padding
-    for k, _, _ in _mesh_pairs(scene):
-        gd.collisionRequests[k].security_margin = pad
     stats = np.zeros(kn.N_STATS, dtype=np.int64)
     rng = np.random.default_rng(7)
     wrist = [0, 0, 0, 1, 1, 1]
     n_close = n_hit = n_collide = n_undecided = n_complete = 0
     for _ in range(40):
         q = Q0 + rng.normal(0.0, 0.04, 6) + rng.normal(0.0, 0.4, 6) * wrist
-        pin.updateGeometryPlacements(robot.model, data, gm, gd, q)
+        exact.place(q)
         for k, a, b in _mesh_pairs(scene):
-            if not gm.geometryObjects[a].name.startswith(("robotiq", "fts")):
+            if not objs[a].name.startswith(("robotiq", "fts")):
                 continue  # the gripper's meshes are the ones near the obstacles
-            M = gd.oMg[a]
+            M = exact.gd.oMg[a]
             rb = model.obstacles.box_round[b]
             budget_outs = stats[kn.STAT_MESH_BUDGET_OUT]
             lb, hit = mesh_bound(
@@ -160,7 +156,7 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
                 NEED + rb, rb + pad, stats,
             )
             complete = stats[kn.STAT_MESH_BUDGET_OUT] == budget_outs
-            collides = pin.computeCollision(gm, gd, k)
+            collides = exact.collide(k)
             n_collide += collides
             if hit:
                 n_hit += 1
@@ -171,7 +167,7 @@ def test_mesh_bound_never_exceeds_coal_distance_and_its_collisions_are_coals(
                 assert lb <= pad, (k, lb, q.tolist())
                 n_undecided += 1
                 continue
-            d = pin.computeDistance(gm, gd, k).min_distance
+            d = exact.distance(k)
             assert lb <= d + 1e-9, (k, lb, d, q.tolist())
             if complete:  # the walk ran to its end: tight up to the triangles' tolerance
                 assert lb >= min(d, NEED) - 1e-5, (k, lb, d, q.tolist())

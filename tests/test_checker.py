@@ -170,13 +170,10 @@ def test_sphere_bounds_never_exceed_exact_distance_minus_padding(robot, tmp_path
     scene = Scene(robot, obstacles, padding, tool=TOOL)
     truth = build_truth(robot, obstacles, padding, tool=TOOL)
     checker = scene.checker
-    gm = scene.geom_model
-    names = [
-        (gm.geometryObjects[p.first].name, gm.geometryObjects[p.second].name)
-        for p in gm.collisionPairs
-    ]
+    objs = scene.geometry_objects
+    names = [(objs[p.first].name, objs[p.second].name) for p in scene.collision_pairs]
     assert checker.n_pairs == len(names)
-    is_obstacle = np.array([p.second >= scene.n_robot_geoms for p in gm.collisionPairs])
+    is_obstacle = np.array([p.second >= scene.n_robot_geoms for p in scene.collision_pairs])
     assert is_obstacle.any() and not is_obstacle.all()
     pad = np.where(is_obstacle, padding, 0.0)
     rng = np.random.default_rng(5)
@@ -195,11 +192,11 @@ def test_lever_arms_bound_the_motion_of_every_mesh_vertex(robot):
     scene = Scene(robot, (Box("far", (2.0, 0.0, 0.5), (0.1, 0.1, 0.1)),), tool=TOOL)
     truth = build_truth(robot, scene.obstacles, tool=TOOL)
     checker = scene.checker
-    gm = scene.geom_model
-    assert [o.name for o in gm.geometryObjects[: scene.n_robot_geoms]] == [
+    objs = scene.geometry_objects
+    assert [o.name for o in objs[: scene.n_robot_geoms]] == [
         o.name for o in truth.gm.geometryObjects[: truth.n_robot]
     ]
-    joint = [o.parentJoint for o in gm.geometryObjects]
+    joint = [o.parentJoint for o in objs]
     rng = np.random.default_rng(9)
     ratios = []
     for _ in range(60):
@@ -210,7 +207,7 @@ def test_lever_arms_bound_the_motion_of_every_mesh_vertex(robot):
         Ma = [truth.gd.oMg[i].copy() for i in range(truth.n_robot)]
         vb = truth.vertices_world(qb)
         Mb = [truth.gd.oMg[i].copy() for i in range(truth.n_robot)]
-        for k, pair in enumerate(gm.collisionPairs):
+        for k, pair in enumerate(scene.collision_pairs):
             reach = checker.model.pairs.weight[k] @ dq
             a, b = pair.first, pair.second
             if b >= scene.n_robot_geoms:  # robot geometry a against a static obstacle

@@ -23,6 +23,7 @@ from urrrt.collision.kernels.bounds import plane_bound
 from urrrt.collision.kernels.cache import DIGEST_NAME, drop_stale
 from urrrt.collision.kernels.geometry import geom_poses
 from urrrt.collision.kernels.gjk import GJK_TOL, hull_support
+from urrrt.collision.pairs import PairQueries
 from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Floor
 from urrrt.io.problems import load_problem
@@ -70,17 +71,16 @@ def test_hill_climbing_support_equals_brute_force(scene):
 def test_gjk_bound_never_exceeds_coal_hull_distance_and_is_tight(scene):
     model = scene.checker.model
     ws = kn.make_workspace(model, 2)
-    gm_hull = hull_model(scene)
-    gd_hull = pin.GeometryData(gm_hull)
-    robot_model, data = scene.robot.model, scene.robot.model.createData()
+    hull = PairQueries(scene.robot.model, hull_model(scene), scene.obstacle_geometry,
+                       scene.pair_table, 0.0)
     gaps, checked = [], 0
     for q in _bounded_configs(scene, ws, 150, seed=1):
-        pin.updateGeometryPlacements(robot_model, data, gm_hull, gd_hull, q)
+        hull.place(q)
         for p in range(len(model.pairs.kind)):
             if model.pairs.kind[p] == kn.PAIR_PLANE:
                 continue
             bound = _hull_bound(model, ws, p)
-            exact = pin.computeDistance(gm_hull, gd_hull, p).min_distance
+            exact = hull.distance(p)
             assert bound <= max(exact, 0.0) + 1e-9
             if exact > 0.0:
                 gaps.append(exact - bound)

@@ -60,10 +60,10 @@ def test_a_many_obstacle_scene_has_exactly_the_small_scene_pairs(robot, many):
         if p.second < truth.n_robot or a in moving:  # the fixed base is checked once
             expected.add(frozenset((a, b)))
     got = [frozenset((c.first, c.second)) for c in map(many.pair_names,
-                                                       range(len(many.geom_model.collisionPairs)))]
+                                                       range(len(many.collision_pairs)))]
     assert len(got) == len(set(got))
     assert set(got) == expected
-    names = [o.name for o in many.geom_model.geometryObjects]
+    names = [o.name for o in many.geometry_objects]
     assert len(names) == len(set(names))
 
 

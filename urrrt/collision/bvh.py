@@ -150,7 +150,7 @@ def pack_bvh(scene, slots: dict[int, tuple[int, int]],
         geom_trees: per robot geometry, its :func:`build_tree` (None: not a mesh), built
             once per robot (:func:`urrrt.collision.checker.robot_geometry_packs`).
     """
-    gm = scene.geom_model
+    objs = scene.geometry_objects
     trees: list[MeshTree] = []
     roots = []
     n_nodes = n_tri = 0
@@ -169,7 +169,7 @@ def pack_bvh(scene, slots: dict[int, tuple[int, int]],
     for gi, (kind, slot) in slots.items():
         if kind != kn.PAIR_BOX:
             continue
-        geo = gm.geometryObjects[gi].geometry
+        geo = objs[gi].geometry
         if isinstance(geo, coal.Box | coal.Sphere | coal.Capsule):
             shape[slot] = kn.SHAPE_ROUNDED_BOX
         elif isinstance(geo, coal.Cylinder):

@@ -132,11 +132,14 @@ class MotionChecker:
         #: (O,) int64 obstacle geometry of each rounded box (they are packed in geometry order)
         self._box_geom = np.array([gi for gi, (kind, _) in sorted(slots.items())
                                    if kind != kn.PAIR_PLANE], dtype=np.int64)
+        #: (C,) int64 per collision pair, the kernel pair whose bound bounds it (its own,
+        #: or its obstacle group's)
+        self.kernel_pair = _kernel_pairs(scene, self.model, self.coal_pair, self._box_geom)
         self._work = kn.make_workspace(self.model, self.max_nodes)
         # both as the kernels' entry points take them (kernels.layout.pack_args)
         self._args = kn.pack_args(self.model, self._work)
-        self._data = scene.robot.model.createData()
-        self._gd = _exact_geometry_data(scene)
+        #: exact coal queries on the scene's pairs (this checker's own workspace)
+        self._exact = scene.queries()
         self._load_kernels()
         self.reset_stats()
 
@@ -214,18 +217,17 @@ class MotionChecker:
         """
         ws = self._work
         node, k = int(ws.state[kn.ST_NODE]), int(ws.state[kn.ST_PAIR])
-        gm, gd = self.scene.geom_model, self._gd
+        exact = self._exact
         self.stats.coal_fallbacks += 1
-        pin.updateGeometryPlacements(self.scene.robot.model, self._data, gm, gd, ws.q[node])
+        exact.place(ws.q[node])
         if self.coal_pair[k] < 0:
             d = self._group_distance(node, k)
         else:
             self.stats.exact_collisions += 1
-            if pin.computeCollision(gm, gd, int(self.coal_pair[k])):
+            if exact.collide(int(self.coal_pair[k])):
                 return False
             self.stats.exact_distances += 1
-            d = pin.computeDistance(gm, gd, int(self.coal_pair[k])).min_distance
-            d -= self.model.pairs.padding[k]
+            d = exact.distance(int(self.coal_pair[k])) - self.model.pairs.padding[k]
         if not d > 0.0:  # no contact reported but no clearance either: be conservative
             return False
         ws.exact[node, k] = True
@@ -243,14 +245,14 @@ class MotionChecker:
         members = obstacles.members[first:first + int(obstacles.member_count[group])]
         bounds = np.empty(len(members))
         kn.group_member_bounds(node, k, self._args, EVAL_TARGET, COARSE_CLEARANCE, bounds)
-        gm, gd = self.scene.geom_model, self._gd
+        exact, table = self._exact, self.scene.pair_table
         for n in np.flatnonzero(bounds <= 0.0):
-            kc = gm.findCollisionPair(pin.CollisionPair(a, int(self._box_geom[members[n]])))
+            kc = int(table.index[a, int(self._box_geom[members[n]]) - table.n_robot])
             self.stats.exact_collisions += 1
-            if pin.computeCollision(gm, gd, kc):
+            if exact.collide(kc):
                 return -np.inf
             self.stats.exact_distances += 1
-            bounds[n] = pin.computeDistance(gm, gd, kc).min_distance - pairs.padding[k]
+            bounds[n] = exact.distance(kc) - pairs.padding[k]
         return float(bounds.min())
 
     @property
@@ -366,14 +368,14 @@ def pack_obstacles(scene) -> tuple[kn.ObstaclePack, dict[int, tuple[int, int]]]:
         SceneError: a half-space that is not a horizontal floor, or an obstacle geometry
             with no bound.
     """
-    gm = scene.geom_model
     o_c: list[np.ndarray] = []
     o_R, o_half, o_round, o_exact = [], [], [], []
     pl_z: list[float] = []
     slots: dict[int, tuple[int, int]] = {}
-    for gi in range(scene.n_robot_geoms, len(gm.geometryObjects)):
-        obj = gm.geometryObjects[gi]
-        T = obj.placement.homogeneous
+    geometry = scene.obstacle_geometry
+    for o, obj in enumerate(geometry.objects):
+        gi = scene.n_robot_geoms + o
+        T = geometry.poses[o]
         rb = _obstacle_rounded_box(obj.geometry, T)
         if rb is None:
             n = np.asarray(obj.geometry.n, dtype=float)
@@ -464,14 +466,40 @@ def obstacle_groups(center: np.ndarray, half: np.ndarray) -> list[np.ndarray]:
 def _fully_paired_boxes(scene, slots: dict[int, tuple[int, int]]) -> list[int]:
     """The rounded-box obstacle geometries that have a pair with every moving robot
     geometry (none of their pairs is an allowed contact), in geometry order."""
-    gm, nr = scene.geom_model, scene.n_robot_geoms
-    n_moving = sum(gm.geometryObjects[g].parentJoint != 0 for g in range(nr))
-    n_pairs: dict[int, int] = {}
-    for pair in gm.collisionPairs:
-        if pair.second >= nr:
-            n_pairs[pair.second] = n_pairs.get(pair.second, 0) + 1
+    gm, table = scene.geom_model, scene.pair_table
+    n_moving = sum(gm.geometryObjects[g].parentJoint != 0 for g in range(table.n_robot))
+    n_pairs = np.bincount(table.obstacle, minlength=len(scene.obstacles))
     return [gi for gi, (kind, _) in slots.items()
-            if kind == kn.PAIR_BOX and n_pairs.get(gi, 0) == n_moving]
+            if kind == kn.PAIR_BOX and n_pairs[gi - table.n_robot] == n_moving]
+
+
+class _PairOrder(NamedTuple):
+    """The kernel pairs' order: the self pairs, the robot-obstacle pairs ``direct``
+    (indices into ``scene.pair_table``'s obstacle pairs) whose obstacle is in no group,
+    then one pair per (robot geometry, group) of ``group_a``, ``group``."""
+
+    direct: np.ndarray
+    group_a: np.ndarray
+    group: np.ndarray
+    slot_kind: np.ndarray
+    slot: np.ndarray
+
+
+def _pair_order(scene, slots: dict[int, tuple[int, int]]) -> _PairOrder:
+    """:class:`_PairOrder` of ``scene`` with the obstacle ``slots`` of
+    :func:`pack_obstacles`; the groups in the order of their first collision pair."""
+    table = scene.pair_table
+    kind = np.zeros(len(scene.obstacles), dtype=np.int64)
+    slot = np.zeros(len(scene.obstacles), dtype=np.int64)
+    for gi, (k, i) in slots.items():
+        kind[gi - table.n_robot], slot[gi - table.n_robot] = k, i
+    grouped = kind[table.obstacle] == kn.PAIR_GROUP
+    direct = np.flatnonzero(~grouped)
+    key = table.link[grouped] * (int(slot.max(initial=0)) + 1) + slot[table.obstacle[grouped]]
+    _, first = np.unique(key, return_index=True)
+    first = np.sort(first)
+    return _PairOrder(direct, table.link[grouped][first],
+                      slot[table.obstacle[grouped]][first], kind, slot)
 
 
 def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> kn.PairPack:
@@ -482,73 +510,72 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
         lever: (G, J) m/rad lever arms from :func:`lever_arms`.
 
     The pairs with obstacles outside groups keep the order of the scene's
-    ``collisionPairs`` (pair k is collision pair :func:`coal_pairs` [k]); one
+    ``collision_pairs`` (pair k is collision pair :func:`coal_pairs` [k]); one
     ``PAIR_GROUP`` pair per moving geometry and obstacle group follows them.
     A robot-obstacle pair's weight row is its geometry's lever row; a self pair's is
     the deeper geometry's row with the joints shared by both set to zero, because they
     do not change the two geometries' relative pose.
     """
-    gm, nr = scene.geom_model, scene.n_robot_geoms
-    p_kind, p_a, p_b, p_pad, W, p_hi = [], [], [], [], [], []
-    grouped: dict[tuple[int, int], None] = {}
+    gm, table = scene.geom_model, scene.pair_table
+    order = _pair_order(scene, slots)
+    p_kind, p_a, p_b, W, p_hi = [], [], [], [], []
     for pair in gm.collisionPairs:
         a, b = pair.first, pair.second
-        if b >= nr:
-            kind, slot = slots[b]
-            if kind == kn.PAIR_GROUP:
-                grouped[(a, slot)] = None
-                continue
-            p_kind.append(kind)
-            p_a.append(a)
-            p_b.append(slot)
-            p_pad.append(scene.padding)
-            W.append(lever[a])
-            p_hi.append(a)
-        else:
-            ja, jb = gm.geometryObjects[a].parentJoint, gm.geometryObjects[b].parentJoint
-            hi_g, lo_j = (a, jb) if ja >= jb else (b, ja)
-            w = lever[hi_g].copy()
-            w[:lo_j] = 0.0  # joints shared by both do not change their relative pose
-            p_kind.append(kn.PAIR_SELF)
-            p_a.append(a)
-            p_b.append(b)
-            p_pad.append(0.0)
-            W.append(w)
-            p_hi.append(hi_g)
-    for a, group in grouped:
-        p_kind.append(kn.PAIR_GROUP)
+        ja, jb = gm.geometryObjects[a].parentJoint, gm.geometryObjects[b].parentJoint
+        hi_g, lo_j = (a, jb) if ja >= jb else (b, ja)
+        w = lever[hi_g].copy()
+        w[:lo_j] = 0.0  # joints shared by both do not change their relative pose
+        p_kind.append(kn.PAIR_SELF)
         p_a.append(a)
-        p_b.append(group)
-        p_pad.append(scene.padding)
-        W.append(lever[a])
-        p_hi.append(a)
+        p_b.append(b)
+        W.append(w)
+        p_hi.append(hi_g)
     i64 = np.int64
+    a_o = np.concatenate([table.link[order.direct], order.group_a]).astype(i64)
+    kind_o = np.concatenate([order.slot_kind[table.obstacle[order.direct]],
+                             np.full(len(order.group), kn.PAIR_GROUP)]).astype(i64)
+    b_o = np.concatenate([order.slot[table.obstacle[order.direct]], order.group]).astype(i64)
+    n_self = len(p_kind)
     return kn.PairPack(
-        kind=np.array(p_kind, dtype=i64),
-        a=np.array(p_a, dtype=i64),
-        b=np.array(p_b, dtype=i64),
-        padding=np.array(p_pad),
-        weight=np.array(W).reshape(-1, lever.shape[1]),
-        moving=np.array(p_hi, dtype=i64),
+        kind=np.concatenate([np.array(p_kind, dtype=i64), kind_o]),
+        a=np.concatenate([np.array(p_a, dtype=i64), a_o]),
+        b=np.concatenate([np.array(p_b, dtype=i64), b_o]),
+        padding=np.concatenate([np.zeros(n_self), np.full(len(a_o), scene.padding)]),
+        weight=np.concatenate([np.array(W).reshape(-1, lever.shape[1]), lever[a_o]]),
+        moving=np.concatenate([np.array(p_hi, dtype=i64), a_o]),
     )
 
 
 def coal_pairs(scene, slots: dict[int, tuple[int, int]]) -> np.ndarray:
     """(P,) int64: the collision pair of each kernel pair of :func:`pack_pairs`, -1 for a
     group pair (each member has its own collision pair)."""
-    nr = scene.n_robot_geoms
-    direct = [k for k, pair in enumerate(scene.geom_model.collisionPairs)
-              if pair.second < nr or slots[pair.second][0] != kn.PAIR_GROUP]
-    n_group = len({(pair.first, slots[pair.second][1]) for pair in scene.geom_model.collisionPairs
-                   if pair.second >= nr and slots[pair.second][0] == kn.PAIR_GROUP})
-    return np.array(direct + [-1] * n_group, dtype=np.int64)
+    table = scene.pair_table
+    order = _pair_order(scene, slots)
+    return np.concatenate([np.arange(table.n_self), table.n_self + order.direct,
+                           np.full(len(order.group), -1)]).astype(np.int64)
+
+
+def _kernel_pairs(scene, model: kn.Model, coal_pair: np.ndarray,
+                  box_geom: np.ndarray) -> np.ndarray:
+    """(C,) int64: per collision pair of ``scene``, its kernel pair (``coal_pair``
+    inverted), or for a grouped obstacle the group pair of its geometry and group."""
+    table, pairs, obstacles = scene.pair_table, model.pairs, model.obstacles
+    out = np.full(table.n_pairs, -1, dtype=np.int64)
+    direct = np.flatnonzero(coal_pair >= 0)
+    out[coal_pair[direct]] = direct
+    for k in np.flatnonzero(coal_pair < 0).tolist():
+        a, group = int(pairs.a[k]), int(pairs.b[k])
+        first = int(obstacles.member_start[group])
+        members = obstacles.members[first:first + int(obstacles.member_count[group])]
+        out[table.index[a, box_geom[members] - table.n_robot]] = k
+    return out
 
 
 def hull_model(scene) -> pin.GeometryModel:
-    """A copy of the scene's GeometryModel whose robot meshes are their convex hulls.
+    """A copy of the scene's (robot) GeometryModel whose meshes are their convex hulls.
 
     A hull contains its mesh, so its distance to anything is a lower bound of the mesh's;
-    primitives and obstacles keep their exact geometry.
+    primitives keep their exact geometry.
     """
     gh = scene.geom_model.copy()
     for g in range(scene.n_robot_geoms):
@@ -729,19 +756,6 @@ def _voxel_groups(pts: np.ndarray, voxel: float):
     d = np.linalg.norm(pts - np.repeat(c, count, axis=0), axis=1)
     r = np.maximum.reduceat(d, first) + 1e-9
     return c, r, first, count
-
-
-def _exact_geometry_data(scene) -> pin.GeometryData:
-    """GeometryData for coal's pair verdicts: no contact details, the padding as the
-    security margin of robot-obstacle pairs."""
-    gd = pin.GeometryData(scene.geom_model)
-    for k, pair in enumerate(scene.geom_model.collisionPairs):
-        req = gd.collisionRequests[k]
-        req.enable_contact = False
-        req.num_max_contacts = 1
-        if pair.second >= scene.n_robot_geoms:
-            req.security_margin = scene.padding
-    return gd
 
 
 def _joint_offsets(model: pin.Model) -> np.ndarray:

@@ -6,7 +6,6 @@ import math
 
 import coal
 import numpy as np
-import pinocchio as pin
 
 from urrrt.collision.scene import Scene
 from urrrt.kinematics.robot import joint_axis_local
@@ -19,7 +18,7 @@ def _invariant(scene: Scene, link: int, obstacle: int) -> bool:
     distance to a half-space whose normal is parallel to that axis (a floor under a
     vertical base axis) is the same in every configuration.
     """
-    objs = scene.geom_model.geometryObjects
+    objs = scene.geometry_objects
     geom = objs[obstacle].geometry
     if objs[link].parentJoint != 1 or not isinstance(geom, coal.Halfspace):
         return False
@@ -40,25 +39,20 @@ class ObstacleClearance:
     """
 
     def __init__(self, scene: Scene, *, varying_only: bool = False) -> None:
-        gm = scene.geom_model
-        objs = gm.geometryObjects
+        table = scene.pair_table
         self.scene = scene
-        self.pairs = [k for k, p in enumerate(gm.collisionPairs)
-                      if p.second >= scene.n_robot_geoms and objs[p.first].parentJoint > 0
-                      and not (varying_only and _invariant(scene, p.first, p.second))]
-        self._gdata = pin.GeometryData(gm)
-        self._data = scene.robot.model.createData()
+        #: (P',) int64 the robot-obstacle pairs measured (the fixed base has none)
+        self.pairs = table.n_self + np.arange(len(table.link), dtype=np.int64)
+        if varying_only:
+            keep = [not _invariant(scene, int(g), table.n_robot + int(o))
+                    for g, o in zip(table.link, table.obstacle, strict=True)]
+            self.pairs = self.pairs[np.array(keep, dtype=bool)]
+        self._queries = scene.unpadded().queries()
 
     def __call__(self, q: np.ndarray) -> tuple[float, str, str]:
         """(distance m, link, obstacle) at q (6,) rad; (inf, "", "") without obstacles."""
-        robot, gm = self.scene.robot, self.scene.geom_model
-        pin.updateGeometryPlacements(robot.model, self._data, gm, self._gdata,
-                                     np.asarray(q, dtype=float))
-        best, best_k = math.inf, -1
-        for k in self.pairs:
-            d = pin.computeDistance(gm, self._gdata, k).min_distance
-            if d < best:
-                best, best_k = d, k
+        self._queries.place(np.asarray(q, dtype=float))
+        best, best_k = self._queries.nearest(self.pairs)
         if best_k < 0:
             return math.inf, "", ""
         names = self.scene.pair_names(best_k)

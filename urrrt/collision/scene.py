@@ -4,10 +4,12 @@ All coordinates are metres in ``base_link``.  Boxes take a centre, *full* edge
 lengths and roll/pitch/yaw in rad (URDF fixed-axis convention,
 R = Rz(yaw) Ry(pitch) Rx(roll)).
 
-The exact judge is coal on the URDF collision meshes, through
-``pinocchio.computeCollisions``.  A safety margin (``padding``, m) is coal's own
-``security_margin`` on the robot-obstacle pairs (self-collision pairs stay
-unpadded: the arm's links are allowed to pass close to each other).
+The exact judge is coal on the URDF collision meshes: ``pinocchio.computeCollisions``
+for the robot's self pairs, ``coal.collide`` / ``coal.distance`` for the robot-obstacle
+pairs whose bounding boxes are near (:mod:`urrrt.collision.pairs`).  A safety margin
+(``padding``, m) is coal's own ``security_margin`` on the robot-obstacle pairs
+(self-collision pairs stay unpadded: the arm's links are allowed to pass close to each
+other).
 
 Fast motion checking lives in :mod:`urrrt.collision.checker`; a :class:`Scene` builds one
 lazily and delegates :meth:`Scene.check_motion` to it.
@@ -27,6 +29,15 @@ import numpy as np
 import pinocchio as pin
 
 from urrrt.collision.checker import MotionChecker
+from urrrt.collision.pairs import (
+    ObstacleGeometry,
+    Pair,
+    PairQueries,
+    PairTable,
+    obstacle_geometry,
+    pair_table,
+    world_box,
+)
 from urrrt.collision.shapes import Box, Capsule, Cylinder, Sphere, Tool
 from urrrt.errors import InvalidArgument, SceneError, shown
 from urrrt.kinematics.robot import Robot
@@ -99,8 +110,8 @@ def _geom_link_name(robot: Robot, gname: str) -> str:
 
 def _geom_names(robot: Robot, gm: pin.GeometryModel, n_robot: int,
                 ids: Iterable[int]) -> list[str]:
-    """The names contacts report for geometries ``ids``: robot links by their link,
-    the tool as ``tool:<name>``, attached parts and obstacles as given ("obstacle_1")."""
+    """The names contacts report for robot geometries ``ids`` of ``gm``: robot links by
+    their link, the tool as ``tool:<name>``, attached parts as given."""
     objs = gm.geometryObjects
     n_links = len(robot.collision_model.geometryObjects)
     return [_geom_link_name(robot, objs[i].name) if i < n_links else objs[i].name for i in ids]
@@ -136,6 +147,12 @@ def _allowed_pairs(allowed: Iterable, robot: Robot, obstacles: tuple, gm: pin.Ge
 class Scene:
     """Robot + obstacles + optional tool.  Read-only once built.
 
+    The robot geometries (links, tool, attached parts) are a pinocchio GeometryModel
+    (``geom_model``, with the self pairs); the obstacles are coal geometries at fixed
+    placements outside it (:mod:`urrrt.collision.pairs`), so a scene of n obstacles
+    builds in time linear in n.  ``geometry_objects`` lists both, robot geometries
+    first, and ``collision_pairs`` every checked pair in that numbering.
+
     Args:
         robot: the arm.
         obstacles: named obstacles (names must be unique).
@@ -161,8 +178,11 @@ class Scene:
     attached: tuple[Tool, ...] = ()
     geom_model: pin.GeometryModel = field(init=False, repr=False)
     n_robot_geoms: int = field(init=False, repr=False)
-    _geom_data: pin.GeometryData = field(init=False, repr=False)
-    _data: pin.Data = field(init=False, repr=False)
+    obstacle_geometry: ObstacleGeometry = field(init=False, repr=False)
+    pair_table: PairTable = field(init=False, repr=False)
+    _names: tuple[str, ...] = field(init=False, repr=False)
+    _pairs: list = field(init=False, repr=False)
+    _queries: PairQueries = field(init=False, repr=False)
     _checker: list = field(init=False, repr=False)
     _unpadded: list = field(init=False, repr=False)
 
@@ -178,13 +198,18 @@ class Scene:
         gm, n_robot = self._geometry_model()
         allowed = _allowed_pairs(self.allowed, self.robot, obstacles, gm, n_robot)
         object.__setattr__(self, "allowed", allowed)
+        robot_names = _geom_names(self.robot, gm, n_robot, range(n_robot))
         if allowed:
-            names_of = _geom_names(self.robot, gm, n_robot, range(len(gm.geometryObjects)))
             for pair in list(gm.collisionPairs):
-                if frozenset((names_of[pair.first], names_of[pair.second])) in allowed:
+                if frozenset((robot_names[pair.first], robot_names[pair.second])) in allowed:
                     gm.removeCollisionPair(pair)
         object.__setattr__(self, "geom_model", gm)
         object.__setattr__(self, "n_robot_geoms", n_robot)
+        object.__setattr__(self, "obstacle_geometry", obstacle_geometry(obstacles))
+        object.__setattr__(self, "pair_table", pair_table(gm, len(obstacles),
+                                                          self._obstacle_pair_mask(robot_names)))
+        object.__setattr__(self, "_names", tuple(robot_names) + tuple(o.name for o in obstacles))
+        object.__setattr__(self, "_pairs", [])
         self._init_queries()
         # The base never moves: an obstacle touching it makes every configuration invalid.
         base_hits = self._fixed_contacts()
@@ -196,13 +221,12 @@ class Scene:
             )
 
     def _geometry_model(self) -> tuple[pin.GeometryModel, int]:
-        """The robot's GeometryModel with the tool, the attached parts and the obstacles
-        added, and its collision pairs; returns it and the number of robot geometries."""
+        """The robot's GeometryModel with the tool and the attached parts added, and its
+        self and tool pairs; returns it and the number of robot geometries."""
         robot = self.robot
         gm = robot.collision_model.copy()
         n_robot = len(gm.geometryObjects)
-        robot_ids = list(range(n_robot))
-        link_ids = list(robot_ids)
+        link_ids = list(range(n_robot))
         on_tool0 = [] if self.tool is None else [(f"tool:{self.tool.shape.name}", self.tool)]
         on_tool0 += [(part.shape.name, part) for part in self.attached]
         fid = robot.model.getFrameId("tool0")
@@ -216,73 +240,96 @@ class Scene:
             for k in link_ids:
                 if gm.geometryObjects[k].parentJoint <= 3:
                     gm.addCollisionPair(pin.CollisionPair(k, tool_id))
-            robot_ids.append(tool_id)
             n_robot += 1
-        obstacle_ids = []
-        for obs in self.obstacles:
-            gobj = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose()), obs.geometry())
-            obstacle_ids.append(gm.addGeometryObject(gobj))
-        # Geometry fixed to the world (base_link) never moves: it is checked once against
-        # the obstacles, unpadded, when the scene is built, and needs no pair in every
-        # query.  Padding it would only reject a table that sits just under the base.
-        moving = [k for k in robot_ids if gm.geometryObjects[k].parentJoint != 0]
-        for k in moving:
-            for o in obstacle_ids:
-                gm.addCollisionPair(pin.CollisionPair(k, o))
         return gm, n_robot
 
+    def _obstacle_pair_mask(self, robot_names: list[str]) -> np.ndarray:
+        """(n_robot, n_obstacles) bool: the robot-obstacle pairs checked.
+
+        Every moving robot geometry against every obstacle, minus the allowed pairs.
+        Geometry fixed to the world (base_link) never moves: it is checked once against
+        the obstacles, unpadded, when the scene is built, and needs no pair in every
+        query.  Padding it would only reject a table that sits just under the base.
+        """
+        objs = self.geom_model.geometryObjects
+        moving = np.array([objs[g].parentJoint != 0 for g in range(self.n_robot_geoms)], bool)
+        keep = np.repeat(moving[:, None], len(self.obstacles), axis=1)
+        column = {o.name: i for i, o in enumerate(self.obstacles)}
+        for pair in self.allowed:
+            for a, b in (tuple(pair), tuple(pair)[::-1]):
+                if b in column:
+                    rows = [g for g, name in enumerate(robot_names) if name == a]
+                    keep[rows, column[b]] = False
+        return keep
+
     def _init_queries(self) -> None:
-        """This scene's private query buffers: pinocchio Data, and GeometryData whose
-        robot-obstacle requests carry the padding as coal's security margin."""
-        gd = pin.GeometryData(self.geom_model)
-        n_robot, padding = self.n_robot_geoms, self.padding
-        for req, pair in zip(gd.collisionRequests, self.geom_model.collisionPairs, strict=True):
-            req.enable_contact = False
-            req.num_max_contacts = 1
-            if pair.second >= n_robot or pair.first >= n_robot:
-                req.security_margin = padding
-        object.__setattr__(self, "_geom_data", gd)
-        object.__setattr__(self, "_data", self.robot.model.createData())
+        """This scene's private query workspace, the padding as coal's security margin
+        of the robot-obstacle pairs."""
+        object.__setattr__(self, "_queries", self.queries())
         object.__setattr__(self, "_checker", [])
         object.__setattr__(self, "_unpadded", [])
+
+    def queries(self) -> PairQueries:
+        """A new exact query workspace on this scene's pairs (its own pinocchio and coal
+        buffers), with this scene's padding."""
+        return PairQueries(self.robot.model, self.geom_model, self.obstacle_geometry,
+                           self.pair_table, self.padding)
 
     # --------------------------------------------------------------- helpers
     @property
     def obstacle_names(self) -> list[str]:
         return [o.name for o in self.obstacles]
 
+    @property
+    def geometry_objects(self) -> tuple[pin.GeometryObject, ...]:
+        """Every geometry: the robot's (``geom_model``'s), then one world-fixed object
+        per obstacle (geometry ``n_robot_geoms + o`` is obstacle o)."""
+        return tuple(self.geom_model.geometryObjects) + self.obstacle_geometry.objects
+
+    @property
+    def collision_pairs(self) -> tuple[Pair, ...]:
+        """Every checked pair in order (pair k of every query, contact and kernel pair):
+        the self and tool pairs of ``geom_model``, then the robot-obstacle pairs."""
+        if not self._pairs:
+            self._pairs.append(self.pair_table.pairs(self.geom_model))
+        return self._pairs[0]
+
     def pair_names(self, k: int) -> Contact:
         """The two geometry names of collision pair k, robot links named by their link."""
-        pair = self.geom_model.collisionPairs[k]
-        first, second = _geom_names(self.robot, self.geom_model, self.n_robot_geoms,
-                                    (pair.first, pair.second))
-        return Contact(first, second)
+        table = self.pair_table
+        if k < table.n_self:
+            pair = self.geom_model.collisionPairs[k]
+            return Contact(self._names[pair.first], self._names[pair.second])
+        i = k - table.n_self
+        return Contact(self._names[int(table.link[i])],
+                       self._names[table.n_robot + int(table.obstacle[i])])
 
     def _fixed_contacts(self) -> list[Contact]:
         """Obstacles touching the robot geometry fixed to base_link (exact, unpadded)."""
         objs = self.geom_model.geometryObjects
+        obs = self.obstacle_geometry
         req, hits = coal.CollisionRequest(), []
         for a in range(self.n_robot_geoms):
             if objs[a].parentJoint != 0:
                 continue
             Ma = objs[a].placement
-            for b in range(self.n_robot_geoms, len(objs)):
-                Mb = objs[b].placement
+            lo, hi = world_box(objs[a].geometry, Ma.homogeneous)
+            near = np.flatnonzero(np.all((obs.lo <= hi) & (obs.hi >= lo), axis=1))
+            for b in near.tolist():
                 res = coal.CollisionResult()
-                coal.collide(
-                    objs[a].geometry, coal.Transform3s(Ma.rotation, Ma.translation),
-                    objs[b].geometry, coal.Transform3s(Mb.rotation, Mb.translation), req, res,
-                )
-                link = _geom_link_name(self.robot, objs[a].name)
-                if res.isCollision() and frozenset((link, objs[b].name)) not in self.allowed:
-                    hits.append(Contact(link, objs[b].name))
+                coal.collide(objs[a].geometry, coal.Transform3s(Ma.rotation, Ma.translation),
+                             obs.objects[b].geometry, obs.transforms[b], req, res)
+                link = self._names[a]
+                name = self.obstacles[b].name
+                if res.isCollision() and frozenset((link, name)) not in self.allowed:
+                    hits.append(Contact(link, name))
         return hits
 
     def with_padding(self, padding: float) -> Scene:
         """The same robot, obstacles, tool and attached parts with another padding (m).
 
-        The two scenes share their (read-only) GeometryModel: only the padding of the
-        queries differs, so this costs a fraction of building the scene.
+        The two scenes share their (read-only) geometry and pairs: only the padding of
+        the queries differs, so this costs a fraction of building the scene.
 
         Raises:
             SceneError: a padding outside [0, 0.5] m.
@@ -290,7 +337,7 @@ class Scene:
         other = object.__new__(Scene)
         for f in dataclasses.fields(self):
             if f.name in ("robot", "obstacles", "tool", "allowed", "attached", "geom_model",
-                          "n_robot_geoms"):
+                          "n_robot_geoms", "obstacle_geometry", "pair_table", "_names", "_pairs"):
                 object.__setattr__(other, f.name, getattr(self, f.name))
         object.__setattr__(other, "padding", _checked_padding(padding))
         other._init_queries()
@@ -356,9 +403,7 @@ class Scene:
         q = np.asarray(q, dtype=float)
         if not self.robot.within_limits(q):
             return False
-        return not pin.computeCollisions(
-            self.robot.model, self._data, self.geom_model, self._geom_data, q, True
-        )
+        return not self._queries.colliding(q, True)
 
     def is_valid_batch(self, qs: np.ndarray) -> np.ndarray:
         """Exact validity of many configurations: (N, 6) rad -> (N,) bool."""
@@ -367,21 +412,13 @@ class Scene:
 
     def first_contact(self, q: np.ndarray) -> Contact | None:
         """The first colliding pair at q (rad), or None when q is collision-free."""
-        q = np.asarray(q, dtype=float)
-        gm, gd = self.geom_model, self._geom_data
-        if not pin.computeCollisions(self.robot.model, self._data, gm, gd, q, True):
-            return None
-        for k, res in enumerate(gd.collisionResults):
-            if res.isCollision():
-                return self.pair_names(k)
-        return None  # pragma: no cover - computeCollisions said True
+        hit = self._queries.colliding(np.asarray(q, dtype=float), True)
+        return self.pair_names(hit[0]) if hit else None
 
     def contacts(self, q: np.ndarray) -> list[Contact]:
         """Every colliding pair at q (rad)."""
-        q = np.asarray(q, dtype=float)
-        gm, gd = self.geom_model, self._geom_data
-        pin.computeCollisions(self.robot.model, self._data, gm, gd, q, False)
-        return [self.pair_names(k) for k, r in enumerate(gd.collisionResults) if r.isCollision()]
+        return [self.pair_names(k)
+                for k in self._queries.colliding(np.asarray(q, dtype=float), False)]
 
     def clearance(self, q: np.ndarray, *, obstacles_only: bool = False) -> Clearance:
         """Minimum exact distance (m) over all pairs at q (rad), with the pair's names.
@@ -390,16 +427,10 @@ class Scene:
         geometry fixed to base_link is not included: its distance to the obstacles is
         the same in every configuration (it is checked when the scene is built).
         """
-        q = np.asarray(q, dtype=float)
-        gm, gd = self.geom_model, self._geom_data
-        pin.computeDistances(self.robot.model, self._data, gm, gd, q)
-        best, best_k = np.inf, -1
-        for k, res in enumerate(gd.distanceResults):
-            pair = gm.collisionPairs[k]
-            if obstacles_only and pair.second < self.n_robot_geoms:
-                continue
-            if res.min_distance < best:
-                best, best_k = res.min_distance, k
+        queries, table = self._queries, self.pair_table
+        queries.place(np.asarray(q, dtype=float))
+        first = table.n_self if obstacles_only else 0
+        best, best_k = queries.nearest(np.arange(first, table.n_pairs, dtype=np.int64))
         if best_k < 0:
             return Clearance(np.inf, "", "")
         names = self.pair_names(best_k)

@@ -22,6 +22,7 @@ yaw about world z, i.e. ``R = Rz(yaw) @ Rx(pi)``.  At yaw = 0 tool0 x points alo
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import sys
@@ -340,10 +341,16 @@ def config_error(source: str, key: str, msg: str) -> ConfigError:
     return ConfigError(f"{printable(source)}: {where}: {msg}")
 
 
+@functools.cache
+def _annotation(text: str):
+    """The type an annotation string names (annotations are strings: future import)."""
+    return eval(text, vars(sys.modules[__name__]))
+
+
 def _base_type(tp) -> tuple[Any, bool]:
     """(inner type, optional) of an annotation like ``float | None``."""
     if isinstance(tp, str):
-        tp = eval(tp, vars(sys.modules[__name__]))  # annotations are strings (future import)
+        tp = _annotation(tp)
     args = typing.get_args(tp)
     if isinstance(tp, types.UnionType) or typing.get_origin(tp) is typing.Union:
         inner = [a for a in args if a is not type(None)]
@@ -535,9 +542,9 @@ def _check(obj, table: dict, key: str, source: str, index: int):
             raise config_error(source, key, f"give exactly one of {', '.join(STEP_ACTIONS)}; "
                                f"got {', '.join(given) or 'none'}")
     if isinstance(obj, Config):
-        names = [o.name for o in obj.obstacles]
-        for i, n in enumerate(names):
-            if names.index(n) != i:
+        first: dict[str, int] = {}
+        for i, n in enumerate(o.name for o in obj.obstacles):
+            if first.setdefault(n, i) != i:
                 raise config_error(source, f"obstacles[{i}].name", f"{shown(n)} is used twice; "
                                    "names must be unique")
         if obj.steps and "goal" in table:

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from urrrt.collision import kernels as kn
-from urrrt.collision.checker import CheckerStats, MotionChecker, _exact_geometry_data
+from urrrt.collision.checker import CheckerStats, MotionChecker
 from urrrt.timing.curves import curvature, curve_nodes, kinks
 
 log = logging.getLogger(__name__)
@@ -79,7 +79,7 @@ def derived_checker(checker: MotionChecker, scene=None, margin: float = 0.0) -> 
     """
     scene = checker.scene if scene is None else scene
     pairs = checker.model.pairs
-    if len(scene.geom_model.collisionPairs) != len(pairs.kind):
+    if scene.pair_table.n_pairs != checker.scene.pair_table.n_pairs:
         raise ValueError("the scene's collision pairs differ from the checker's")
     padding = np.where(pairs.kind == kn.PAIR_SELF, 0.0, scene.padding) + float(margin)
     out = copy.copy(checker)
@@ -88,8 +88,7 @@ def derived_checker(checker: MotionChecker, scene=None, margin: float = 0.0) -> 
     out._work = kn.make_workspace(out.model, out.max_nodes)
     out._args = kn.pack_args(out.model, out._work)
     if scene is not checker.scene:
-        out._data = scene.robot.model.createData()
-        out._gd = _exact_geometry_data(scene)
+        out._exact = scene.queries()
     out.stats = CheckerStats()
     out.reset_stats()
     return out

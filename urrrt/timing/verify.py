@@ -20,7 +20,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from urrrt.collision.clearance import ObstacleClearance
 from urrrt.collision.scene import DenseCheck, Scene, dense_state_count
@@ -449,10 +448,10 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
     pairs = np.array(ObstacleClearance(bare).pairs, dtype=int)
     if len(pairs) == 0:
         return ClearanceFigure(math.inf, 0, "", "", math.inf, 0)
-    lb = np.array([chords.sphere_bounds(qk)[pairs] for qk in q])  # (M, P') m, padding 0
+    bound_of = chords.base.kernel_pair[pairs]  # a group's bound bounds each member
+    lb = np.array([chords.sphere_bounds(qk)[bound_of] for qk in q])  # (M, P') m, padding 0
     order = np.argsort(lb, axis=None)
-    gm = bare.geom_model
-    gd, data = pin.GeometryData(gm), bare.robot.model.createData()
+    exact = bare.queries()
     best, best_at, best_pair, placed = math.inf, 0, -1, -1
     lower, queries = math.inf, 0
     for flat in order:
@@ -464,9 +463,9 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
             lower = float(lb[k, i])
             break
         if placed != k:
-            pin.updateGeometryPlacements(bare.robot.model, data, gm, gd, q[k])
+            exact.place(q[k])
             placed = k
-        d = pin.computeDistance(gm, gd, int(pairs[i])).min_distance
+        d = exact.distance(int(pairs[i]))
         queries += 1
         if d < best:
             best, best_at, best_pair = d, k, int(pairs[i])
