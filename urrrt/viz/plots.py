@@ -17,6 +17,20 @@ from urrrt.kinematics.robot import Robot
 from urrrt.kinematics.tcp import TCP
 from urrrt.timing.trajectory import Trajectory
 
+#: Most obstacles a plot or the replay draws: a cell of thousands of boxes would take
+#: minutes to draw and a replay.html of many MB; the rest are named in a log note.
+MAX_DRAWN_OBSTACLES = 500
+
+
+def drawn_obstacles(obstacles, what: str) -> tuple:
+    """The first :data:`MAX_DRAWN_OBSTACLES` of ``obstacles`` (logs how many ``what``
+    leaves out)."""
+    obstacles = tuple(obstacles)
+    if len(obstacles) > MAX_DRAWN_OBSTACLES:
+        log.info("%s draws the first %d of %d obstacles", what, MAX_DRAWN_OBSTACLES,
+                 len(obstacles))
+    return obstacles[:MAX_DRAWN_OBSTACLES]
+
 log = logging.getLogger(__name__)
 
 # Fixed margins (figure fractions) instead of ``tight_layout``, which renders the whole
@@ -144,7 +158,7 @@ def tool_path_figure(traj: Trajectory, robot: Robot, scene, *, tcp: TCP | None =
     ax.scatter(*p[-1], color="tab:red", s=30, label="goal")
     pts = [p]
     skipped = []
-    for obs in () if scene is None else scene.obstacles:
+    for obs in () if scene is None else drawn_obstacles(scene.obstacles, "tool_path.png"):
         if not isinstance(obs, Box):
             skipped.append(obs.name)
             continue

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from urrrt.viz.plots import drawn_obstacles
+
 log = logging.getLogger(__name__)
 
 #: Colours (0xRRGGBB).  Obstacles are semi-transparent red.
@@ -288,7 +290,7 @@ def _draw_obstacles(vis, scene, skip: frozenset[str] | set[str] = frozenset()) -
     from urrrt.collision.shapes import Floor, Mesh
 
     red = g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=OBSTACLE_OPACITY, transparent=True)
-    for obs in scene.obstacles:
+    for obs in drawn_obstacles(scene.obstacles, "the replay"):
         if obs.name in skip:
             continue
         node = vis["obstacles"][obs.name]
