@@ -68,7 +68,12 @@ def test_tool_path_follows_fk_and_draws_the_box(robot, scene, traj):
     path_line = lines[0]
     x, y, z = path_line.get_data_3d()
     np.testing.assert_allclose(np.c_[x, y, z][-1], robot.fk(traj.q[-1])[:3, 3], atol=1e-12)
-    assert len(lines) == 1 + 12  # tool path and the 12 edges of the one box (floor not drawn)
+    assert len(lines) == 2  # the tool path and one line of the box's edges (floor not drawn)
+    x, y, z = lines[1].get_data_3d()
+    pts = np.c_[x, y, z].reshape(-1, 3, 3)  # per edge: its two ends, then a NaN break
+    assert np.all(np.isnan(pts[:, 2]))
+    box = next(o for o in scene.obstacles if isinstance(o, Box))
+    np.testing.assert_allclose(pts[:, :2], box_edges(box.center, box.size, box.rpy), atol=1e-12)
 
 
 def test_box_edges_geometry():

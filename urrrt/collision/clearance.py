@@ -43,10 +43,13 @@ class ObstacleClearance:
         self.scene = scene
         #: (P',) int64 the robot-obstacle pairs measured (the fixed base has none)
         self.pairs = table.n_self + np.arange(len(table.link), dtype=np.int64)
-        if varying_only:
-            keep = [not _invariant(scene, int(g), table.n_robot + int(o))
-                    for g, o in zip(table.link, table.obstacle, strict=True)]
-            self.pairs = self.pairs[np.array(keep, dtype=bool)]
+        if varying_only:  # only a half-space can be invariant: look at those alone
+            keep = np.ones(len(self.pairs), dtype=bool)
+            for i in np.flatnonzero([isinstance(obj.geometry, coal.Halfspace) for obj in
+                                     scene.obstacle_geometry.objects]).tolist():
+                for j in np.flatnonzero(table.obstacle == i).tolist():
+                    keep[j] = not _invariant(scene, int(table.link[j]), table.n_robot + i)
+            self.pairs = self.pairs[keep]
         self._queries = scene.unpadded().queries()
 
     def __call__(self, q: np.ndarray) -> tuple[float, str, str]:

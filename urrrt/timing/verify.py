@@ -450,9 +450,18 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
         return ClearanceFigure(math.inf, 0, "", "", math.inf, 0)
     bound_of = chords.base.kernel_pair[pairs]  # a group's bound bounds each member
     lb = np.array([chords.sphere_bounds(qk)[bound_of] for qk in q])  # (M, P') m, padding 0
-    order = np.argsort(lb, axis=None)
     exact = bare.queries()
-    best, best_at, best_pair, placed = math.inf, 0, -1, -1
+    # Only entries whose bound is below the exact distance of the lowest-bound entry can
+    # hold the minimum: sort those (with that entry first) rather than all M x P'.
+    flat_lb = lb.ravel()
+    first = int(np.argmin(flat_lb))
+    k0, i0 = divmod(first, len(pairs))
+    exact.place(q[k0])
+    d0 = exact.distance(int(pairs[i0]))
+    cand = np.flatnonzero(flat_lb < d0)
+    cand = np.concatenate([[first], cand[cand != first]])
+    order = cand[np.argsort(flat_lb[cand], kind="stable")]
+    best, best_at, best_pair, placed = math.inf, 0, -1, k0
     lower, queries = math.inf, 0
     for flat in order:
         k, i = divmod(int(flat), len(pairs))
@@ -465,7 +474,7 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
         if placed != k:
             exact.place(q[k])
             placed = k
-        d = exact.distance(int(pairs[i]))
+        d = d0 if flat == first else exact.distance(int(pairs[i]))
         queries += 1
         if d < best:
             best, best_at, best_pair = d, k, int(pairs[i])

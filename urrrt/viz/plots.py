@@ -157,15 +157,17 @@ def tool_path_figure(traj: Trajectory, robot: Robot, scene, *, tcp: TCP | None =
     ax.scatter(*p[0], color="tab:green", s=30, label="start")
     ax.scatter(*p[-1], color="tab:red", s=30, label="goal")
     pts = [p]
-    skipped = []
+    skipped, edges = [], []
     for obs in () if scene is None else drawn_obstacles(scene.obstacles, "tool_path.png"):
         if not isinstance(obs, Box):
             skipped.append(obs.name)
             continue
-        edges = box_edges(obs.center, obs.size, obs.rpy)
-        for a, b in edges:
-            ax.plot(*np.stack([a, b]).T, color="0.4", lw=0.8)
-        pts.append(edges.reshape(-1, 3))
+        edges.append(box_edges(obs.center, obs.size, obs.rpy))
+    if edges:  # one line of every edge, NaN between them: one artist, not 12 per box
+        ends = np.concatenate(edges)
+        gap = np.full((len(ends), 1, 3), np.nan)
+        ax.plot(*np.concatenate([ends, gap], axis=1).reshape(-1, 3).T, color="0.4", lw=0.8)
+        pts.append(ends.reshape(-1, 3))
     if skipped:
         log.info("plot_tool_path draws boxes only; not drawn: %s", ", ".join(skipped))
     allp = np.vstack(pts)
