@@ -17,6 +17,20 @@ from urrrt.kinematics.robot import Robot
 from urrrt.kinematics.tcp import TCP
 from urrrt.timing.trajectory import Trajectory
 
+#: Most obstacles a plot or the replay draws: a cell of thousands of boxes would take
+#: minutes to draw and a replay.html of many MB; the rest are named in a log note.
+MAX_DRAWN_OBSTACLES = 500
+
+
+def drawn_obstacles(obstacles, what: str) -> tuple:
+    """The first :data:`MAX_DRAWN_OBSTACLES` of ``obstacles`` (logs how many ``what``
+    leaves out)."""
+    obstacles = tuple(obstacles)
+    if len(obstacles) > MAX_DRAWN_OBSTACLES:
+        log.info("%s draws the first %d of %d obstacles", what, MAX_DRAWN_OBSTACLES,
+                 len(obstacles))
+    return obstacles[:MAX_DRAWN_OBSTACLES]
+
 log = logging.getLogger(__name__)
 
 # Fixed margins (figure fractions) instead of ``tight_layout``, which renders the whole
@@ -143,15 +157,17 @@ def tool_path_figure(traj: Trajectory, robot: Robot, scene, *, tcp: TCP | None =
     ax.scatter(*p[0], color="tab:green", s=30, label="start")
     ax.scatter(*p[-1], color="tab:red", s=30, label="goal")
     pts = [p]
-    skipped = []
-    for obs in () if scene is None else scene.obstacles:
+    skipped, edges = [], []
+    for obs in () if scene is None else drawn_obstacles(scene.obstacles, "tool_path.png"):
         if not isinstance(obs, Box):
             skipped.append(obs.name)
             continue
-        edges = box_edges(obs.center, obs.size, obs.rpy)
-        for a, b in edges:
-            ax.plot(*np.stack([a, b]).T, color="0.4", lw=0.8)
-        pts.append(edges.reshape(-1, 3))
+        edges.append(box_edges(obs.center, obs.size, obs.rpy))
+    if edges:  # one line of every edge, NaN between them: one artist, not 12 per box
+        ends = np.concatenate(edges)
+        gap = np.full((len(ends), 1, 3), np.nan)
+        ax.plot(*np.concatenate([ends, gap], axis=1).reshape(-1, 3).T, color="0.4", lw=0.8)
+        pts.append(ends.reshape(-1, 3))
     if skipped:
         log.info("plot_tool_path draws boxes only; not drawn: %s", ", ".join(skipped))
     allp = np.vstack(pts)
