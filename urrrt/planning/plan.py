@@ -18,9 +18,10 @@ import numpy as np
 
 from urrrt.errors import UrrrtError
 from urrrt.planning.compiled import compiled_rrt_connect, load_kernel
+from urrrt.planning.restart import with_restarts
 from urrrt.planning.rrt import rrt
 from urrrt.planning.rrt_connect import rrt_connect
-from urrrt.planning.tree import MAX_NODES
+from urrrt.planning.tree import MAX_NODES, TreeResult
 from urrrt.settings import setting, validate
 
 log = logging.getLogger(__name__)
@@ -68,6 +69,11 @@ class PlannerSettings:
                                 "of the smaller tree.", lo=0.0, hi=1.0)
     local_sigma: float = setting(0.5, "Standard deviation per joint of those samples.",
                                  unit="rad", lo=0.0, lo_open=True, hi=2 * math.pi)
+    restart_iterations: int = setting(1000, "RRT-Connect: 0, or the samples of a first round; a "
+                                      "round that ends without a path is dropped and the "
+                                      "search starts again from fresh trees with twice the "
+                                      "samples (run times on narrow passages are "
+                                      "heavy-tailed).", lo=0, hi=10_000_000)
     compiled: bool = setting(True, "RRT-Connect only: run the search loop in compiled code "
                              "(same certified edge checks); false runs the Python reference "
                              "implementation.")
@@ -194,34 +200,26 @@ def plan(
         sample=sample,
         check_motion=checker.check_motion,
         step_size=settings.step_size,
-        max_iter=int(settings.max_iter),
-        time_limit_s=settings.time_limit_s,
         rng=rng,
-        progress=progress,
     )
     if settings.algorithm == "rrt":
-        raw = rrt(start, vgoals, goal_bias=settings.goal_bias, **common)
-    elif settings.compiled:
-        raw = compiled_rrt_connect(
-            checker,
-            start,
-            vgoals,
-            step_size=settings.step_size,
-            max_iter=int(settings.max_iter),
-            time_limit_s=settings.time_limit_s,
-            rng=rng,
-            progress=progress,
-            local_bias=settings.local_bias,
-            local_sigma=settings.local_sigma,
-        )
+        raw = rrt(start, vgoals, goal_bias=settings.goal_bias, max_iter=int(settings.max_iter),
+                  time_limit_s=settings.time_limit_s, progress=progress, **common)
     else:
-        raw = rrt_connect(
-            start,
-            vgoals,
-            local_bias=settings.local_bias,
-            local_sigma=settings.local_sigma,
-            **common,
-        )
+        def one_round(max_iter: int, time_limit_s: float,
+                      report: Callable[[dict], None] | None) -> TreeResult:
+            if settings.compiled:
+                return compiled_rrt_connect(
+                    checker, start, vgoals, step_size=settings.step_size, max_iter=max_iter,
+                    time_limit_s=time_limit_s, rng=rng, progress=report,
+                    local_bias=settings.local_bias, local_sigma=settings.local_sigma)
+            return rrt_connect(start, vgoals, local_bias=settings.local_bias,
+                               local_sigma=settings.local_sigma, max_iter=max_iter,
+                               time_limit_s=time_limit_s, progress=report, **common)
+
+        raw = with_restarts(one_round, max_iter=int(settings.max_iter),
+                            time_limit_s=settings.time_limit_s,
+                            first_round=int(settings.restart_iterations), progress=progress)
     if raw.path is None:
         status = PlanStatus(raw.failure)
         what, hint = {
