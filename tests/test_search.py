@@ -148,10 +148,20 @@ def test_bridge_samples_only_shape_the_search_every_edge_stays_certified(robot):
 def test_progress_reports_the_search_as_it_grows(robot):
     problem, scene = problem_scene(robot, "slot/slot-1-000015.json", padding=0.01)
     seen: list[dict] = []
-    res = plan(scene, problem.start, problem.goal, PlannerSettings(time_limit_s=1.0),
-               rng=0, progress=seen.append)
+    one_round = PlannerSettings(time_limit_s=1.0, restart_iterations=0)
+    res = plan(scene, problem.start, problem.goal, one_round, rng=0, progress=seen.append)
     assert seen, res.status
     its = [d["iterations"] for d in seen]
     assert its == sorted(its) and len(set(i // 200 for i in its)) == len(its)
     assert its[-1] <= res.iterations and all(d["best_distance"] > 0 for d in seen)
     assert all(1 <= d["tree_sizes"][0] <= res.tree_sizes[0] for d in seen)
+    # with restarts the iterations count every round's samples; the trees start again
+    seen.clear()
+    rounds = PlannerSettings(max_iter=700, restart_iterations=250, time_limit_s=60.0)
+    res = plan(scene, problem.start, problem.goal, rounds, rng=0, progress=seen.append)
+    assert res.status is PlanStatus.MAX_ITER and res.iterations == 700  # rounds 250 + 450
+    its = [d["iterations"] for d in seen]
+    assert its == sorted(its) and its[-1] <= res.iterations and its[-1] > 250 + 200
+    # the second round's trees started again from the roots
+    assert any(b["tree_sizes"][0] < a["tree_sizes"][0]
+               for a, b in zip(seen[:-1], seen[1:], strict=True))
