@@ -69,7 +69,7 @@ class PlannerSettings:
                                 "of the smaller tree.", lo=0.0, hi=1.0)
     local_sigma: float = setting(0.5, "Standard deviation per joint of those samples.",
                                  unit="rad", lo=0.0, lo_open=True, hi=2 * math.pi)
-    restart_iterations: int = setting(1000, "RRT-Connect: 0, or the samples of a first round; a "
+    restart_iterations: int = setting(0, "RRT-Connect: 0, or the samples of a first round; a "
                                       "round that ends without a path is dropped and the "
                                       "search starts again from fresh trees with twice the "
                                       "samples (run times on narrow passages are "
