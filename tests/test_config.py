@@ -17,7 +17,7 @@ from urrrt.errors import ConfigError, SceneError
 from urrrt.io.config import Config, config_from_dict, load_config, to_toml
 from urrrt.io.files import tomllib
 from urrrt.io.reference import reference_markdown
-from urrrt.kinematics.reach import arm_reach
+from urrrt.kinematics.reach import arm_reach, reach_problem, stretched_distance
 from urrrt.kinematics.robot import Robot
 from urrrt.settings import range_text
 from urrrt.timing.retime import RetimeSettings
@@ -167,6 +167,28 @@ def test_pose_beyond_reach_gives_distance_and_reach(ur5):
     assert msg.startswith("far.toml: goal.xyz:")
     assert f"{dist:.3f} m from the shoulder" in msg and f"reach of {reach:.3f} m" in msg
     check_reach(config_from_dict({**BASE, "goal": {"xyz": [0.4, 0.1, 0.3], "yaw": 0}}), ur5)
+
+
+def test_reach_check_needs_the_maximum_only_beyond_the_stretched_arm(ur5):
+    """Within the stretched arm's distance a pose is reachable without the numerical
+    maximum; between it and the reach the maximum decides (reachable); beyond, refused."""
+    shoulder, reach = arm_reach(ur5)
+    _, stretched = stretched_distance(ur5)
+    assert stretched < reach
+    calls = []
+
+    def counted():
+        calls.append(1)
+        return shoulder, reach
+
+    def at(d):
+        T = np.eye(4)
+        T[:3, 3] = shoulder + d * np.array([0.6, 0.8, 0.0])
+        return T
+
+    assert reach_problem(ur5, at(stretched - 1e-6), counted) == "" and calls == []
+    assert reach_problem(ur5, at(0.5 * (stretched + reach)), counted) == "" and len(calls) == 1
+    assert f"reach of {reach:.3f} m" in reach_problem(ur5, at(reach + 1e-3))
 
 
 def test_toml_round_trip(tmp_path):

@@ -46,3 +46,14 @@ def test_the_check_sees_a_heavy_import():
         "from urrrt.kinematics.robot import Robot\n"
         "r.arm_reach(Robot.load('ur5e'))")
     assert "scipy.optimize" in _heavy(modules)
+
+
+def test_loading_and_checking_an_in_reach_config_imports_no_heavy_module():
+    """The legacy demo's poses lie within the stretched arm's distance: the reach check
+    needs no scipy.optimize, and reading the config none of the heavy modules."""
+    modules = _imported_after(
+        "from urrrt.build import check_reach, load_robot\n"
+        "from urrrt.pipeline import load_any\n"
+        "cfg = load_any('configs/legacy_input.txt')\n"
+        "check_reach(cfg, load_robot(cfg))")
+    assert _heavy(modules) == set()

@@ -8,6 +8,7 @@ tool, and a :class:`~urrrt.collision.scene.Scene`.  Every pose is converted into
 
 from __future__ import annotations
 
+import functools
 import typing
 
 import coal
@@ -27,7 +28,7 @@ from urrrt.collision.shapes import (
 )
 from urrrt.errors import InvalidArgument, SceneError
 from urrrt.io.config import Config, PoseConfig, config_error, existing_file
-from urrrt.kinematics.reach import limits_problem, reach_problem
+from urrrt.kinematics.reach import arm_reach, limits_problem, reach_problem
 from urrrt.kinematics.robot import Robot
 from urrrt.kinematics.tcp import FLANGE, TCP, tool0_target
 from urrrt.planning.task import AttachStep, DetachStep, LinearStep, MoveStep, Step, WaitStep
@@ -213,9 +214,10 @@ def check_reach(cfg: Config, robot: Robot) -> None:
     poses = [("start", cfg.start)] + ([("goal", cfg.goal)] if cfg.goal is not None else [])
     poses += [(f"steps[{i}].move", st.move) for i, st in enumerate(cfg.steps)
               if st.move is not None]
+    reach = functools.cache(lambda: arm_reach(robot))  # computed once, if a pose needs it
     for name, pose in poses:
         if pose.is_cartesian:
-            problem = reach_problem(robot, target_pose(cfg, robot, pose))
+            problem = reach_problem(robot, target_pose(cfg, robot, pose), reach)
             if problem:
                 raise config_error(cfg.source, f"{name}.xyz", problem)
         else:
