@@ -7,6 +7,7 @@ Each subcommand lives in its own ``urrrt/commands/<name>.py`` module exposing
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import logging
 import sys
@@ -42,6 +43,23 @@ class _PrintableFormatter(logging.Formatter):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one ``urrrt`` command; its exit code.
+
+    The objects of the modules imported by then (numpy, numba, coal, pinocchio, urrrt)
+    and of the command live until the process ends, so they are taken out of the
+    collector's view (``gc.freeze``) at the start and again at the end: otherwise every
+    full collection during the run, and the one at exit, traverses all of them again
+    (0.3 s of a ``urrrt plan`` run's 2.5 s of CPU).  Objects freed by reference count are
+    freed as before; a frozen object that becomes cyclic garbage is kept to the end.
+    """
+    gc.freeze()
+    try:
+        return _main(argv)
+    finally:
+        gc.freeze()
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = logging.StreamHandler()
