@@ -57,3 +57,24 @@ def test_loading_and_checking_an_in_reach_config_imports_no_heavy_module():
         "cfg = load_any('configs/legacy_input.txt')\n"
         "check_reach(cfg, load_robot(cfg))")
     assert _heavy(modules) == set()
+
+
+def test_only_the_program_freezes_the_collector():
+    """main() run as the program (no argv) takes the objects alive out of the cyclic
+    collector's view (gc.freeze); main(argv) called from Python leaves the collector alone."""
+    root = str(Path(urrrt.__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    code = ("import contextlib, gc, io, sys\n"
+            "from urrrt.cli.main import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    a = main([])\n"
+            "    frozen_by_call = gc.get_freeze_count()\n"
+            "    sys.argv = ['urrrt']\n"
+            "    b = main()\n"
+            "print(a, b, frozen_by_call, gc.get_freeze_count())")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True, timeout=300, cwd=root, env=env).stdout.split()
+    a, b, frozen_by_call, frozen_by_program = map(int, out[-4:])
+    assert (a, b) == (2, 2)  # no command: the help, exit code 2, both ways
+    assert frozen_by_call == 0
+    assert frozen_by_program > 10_000  # numpy, numba, coal, pinocchio and urrrt's objects

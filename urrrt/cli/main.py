@@ -43,15 +43,20 @@ class _PrintableFormatter(logging.Formatter):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one ``urrrt`` command; its exit code.
+    """Run one ``urrrt`` command; its exit code.  ``argv``: the arguments, or None for
+    ``sys.argv[1:]`` (the command run as the program).
 
-    The objects of the modules imported by then (numpy, numba, coal, pinocchio, urrrt)
-    and of the command live until the process ends, so they are taken out of the
-    collector's view (``gc.freeze``) at the start and again at the end: otherwise every
-    full collection during the run, and the one at exit, traverses all of them again
-    (0.3 s of a ``urrrt plan`` run's 2.5 s of CPU).  Objects freed by reference count are
-    freed as before; a frozen object that becomes cyclic garbage is kept to the end.
+    Run as the program, the process ends with the command, and the objects of the modules
+    imported by then (numpy, numba, coal, pinocchio, urrrt) and of the command live until
+    it does: they are taken out of the cyclic collector's view (``gc.freeze``) at the
+    start and again at the end, so that the full collections during the command and those
+    of the interpreter's exit do not traverse them all again (about 0.6 s of the 3.3 s of
+    CPU of ``urrrt plan`` on the legacy demo; docs/bench-results.md).  Objects freed by
+    reference count are freed as before.  Called with ``argv`` (from Python: tests, other
+    programs), the collector is left as it is.
     """
+    if argv is not None:
+        return _main(argv)
     gc.freeze()
     try:
         return _main(argv)
