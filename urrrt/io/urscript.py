@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from urrrt.collision.scene import Scene, dense_state_count, iter_dense
+from urrrt.collision.scene import Scene, iter_dense
 from urrrt.errors import ExportError, MissingDependency, RetimeError, UrrrtError
 from urrrt.io.files import atomic_write_text
 from urrrt.kinematics.robot import Robot
@@ -118,19 +118,12 @@ def blend_radii(robot: Robot, targets: np.ndarray, max_blend_m: float,
     if len(targets) <= 2 or scene is None or max_blend_m == 0.0:
         return r
     r[1:-1] = np.minimum(max_blend_m, 0.5 * np.minimum(seg[:-1], seg[1:]))
-    for i in range(1, len(targets) - 1):  # refuse a too dense polyline before any FK
-        dense_state_count(targets[i - 1:i + 2], BLEND_SAMPLE_STEP)
-    # segment k's states (both ends) and their tool0 points, each computed once: the
-    # blends at waypoints k and k + 1 both look at them
-    states = [st for k in range(len(targets) - 1)
-              for st in iter_dense(targets[k:k + 2], BLEND_SAMPLE_STEP)]  # one per segment
-    points = [np.array([robot.fk(q)[:3, 3] for q in st]) for st in states]
     for i in range(1, len(targets) - 1):
-        q = np.concatenate(states[i - 1:i + 1])
-        near = q[np.linalg.norm(np.concatenate(points[i - 1:i + 1]) - p[i], axis=1) <= r[i]]
-        if len(near):
+        near = [q for states in iter_dense(targets[i - 1:i + 2], BLEND_SAMPLE_STEP)
+                for q in states if np.linalg.norm(robot.fk(q)[:3, 3] - p[i]) <= r[i]]
+        if near:
             # exact: the search skips only the states whose lower bound exceeds its result
-            c = min_clearance(scene, near, max_queries=None).distance
+            c = min_clearance(scene, np.array(near), max_queries=None).distance
             r[i] = max(0.0, min(r[i], c))
     return r
 
