@@ -119,6 +119,22 @@ class BlendedPath:
         self._data = data
         self._segment = segment
         self.s_breaks = np.array(s_breaks)
+        # The primitives as (K, ...) arrays for :meth:`__call__`, which evaluates all
+        # parameters at once: per primitive k, its start (a line's p0, an arc's A), a
+        # line's p1 - p0 and length, its first direction (u, u1), an arc's normal and
+        # radius (1 on a line, never used there).
+        line = self._kinds == 0
+        self._line = line[:, None]
+        self._start = np.array([d[0] for d in data]).reshape(-1, 6)
+        self._step = np.array([d[1] - d[0] if k == 0 else np.zeros(6)
+                               for k, d in zip(kinds, data, strict=True)]).reshape(-1, 6)
+        self._length = np.diff(self.s_breaks)
+        self._dir = np.array([d[2] if k == 0 else d[1]
+                              for k, d in zip(kinds, data, strict=True)]).reshape(-1, 6)
+        self._nrm = np.array([np.zeros(6) if k == 0 else d[2]
+                              for k, d in zip(kinds, data, strict=True)]).reshape(-1, 6)
+        self._radius = np.array([1.0 if k == 0 else d[3]
+                                 for k, d in zip(kinds, data, strict=True)])
         #: path parameters (rad) where two lines meet at an angle (a sharp corner: the
         #: curve is not C^1 there)
         self.kinks = np.array([s_breaks[k + 1] for k in range(len(kinds) - 1)
@@ -134,34 +150,37 @@ class BlendedPath:
         return np.array([0.0, self.s_breaks[-1]])
 
     def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        """Position (order 0, rad), tangent (1, rad/rad) or second derivative (2, 1/rad)
+        at path parameters ``path_positions`` (rad, scalar or (M,), clipped to the
+        interval), as (6,) or (M, 6); higher orders are 0.
+
+        Every parameter is evaluated on its primitive at once (numpy over all of them),
+        with the same floating-point operations per point as one primitive at a time: a
+        line point is ``p0 + frac (p1 - p0)``, a stretch of its planned segment
+        (:meth:`line_segments`)."""
         scalar = np.ndim(path_positions) == 0
         s = np.clip(np.atleast_1d(np.asarray(path_positions, dtype=float)), 0.0, self.s_breaks[-1])
         last = len(self._kinds) - 1
         idx = np.clip(np.searchsorted(self.s_breaks, s, side="right") - 1, 0, last)
-        out = np.zeros((len(s), 6))
-        for k in np.unique(idx):
-            m = idx == k
-            sig = (s[m] - self.s_breaks[k])[:, None]
-            if self._kinds[k] == 0:
-                p0, p1, u = self._data[k]
-                seg = self.s_breaks[k + 1] - self.s_breaks[k]
-                if order == 0:
-                    frac = sig / seg if seg > 0 else np.zeros_like(sig)
-                    out[m] = p0 + frac * (p1 - p0)
-                elif order == 1:
-                    out[m] = u
-            else:
-                A, u1, nrm, R = self._data[k]
-                phi = sig / R
-                if order == 0:
-                    out[m] = A + R * np.sin(phi) * u1 + R * (1.0 - np.cos(phi)) * nrm
-                elif order == 1:
-                    out[m] = np.cos(phi) * u1 + np.sin(phi) * nrm
-                elif order == 2:
-                    out[m] = (-np.sin(phi) * u1 + np.cos(phi) * nrm) / R
+        line = self._line[idx]
+        sig = (s - self.s_breaks[idx])[:, None]
+        u1, nrm, R = self._dir[idx], self._nrm[idx], self._radius[idx][:, None]
+        phi = sig / R
         if order == 0:
+            seg = self._length[idx][:, None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                frac = np.where(seg > 0, sig / seg, 0.0)
+            on_line = self._start[idx] + frac * self._step[idx]
+            on_arc = self._start[idx] + R * np.sin(phi) * u1 + R * (1.0 - np.cos(phi)) * nrm
+            out = np.where(line, on_line, on_arc)
             out[s >= self.s_breaks[-1]] = self.waypoints_q[-1]
             out[s <= 0.0] = self.waypoints_q[0]
+        elif order == 1:
+            out = np.where(line, u1, np.cos(phi) * u1 + np.sin(phi) * nrm)
+        elif order == 2:
+            out = np.where(line, 0.0, (-np.sin(phi) * u1 + np.cos(phi) * nrm) / R)
+        else:
+            out = np.zeros((len(s), 6))
         return out[0] if scalar else out
 
     def line_segments(self, s0: float, s1: float) -> list[tuple[np.ndarray, np.ndarray]]:
