@@ -280,12 +280,14 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         return _split(checker, curve, s[i], s[j], k_max, q, i, deadline, fallback, depth)
 
     m = len(s)
+    # The merge visits every node (every sample in a trajectory's proof): on Python floats.
+    s_list, kappa_list, stop_list = s.tolist(), kappa.tolist(), stop.tolist()
     i = 0
     while i < m - 1:
-        j, k_max = i + 1, float(kappa[i])
-        while j < m - 1 and not stop[j]:
-            k_next = max(k_max, float(kappa[j]))
-            if k_next > 0.0 and (s[j + 1] - s[i]) > checker.step(k_next):
+        j, k_max = i + 1, kappa_list[i]
+        while j < m - 1 and not stop_list[j]:
+            k_next = max(k_max, kappa_list[j])
+            if k_next > 0.0 and (s_list[j + 1] - s_list[i]) > checker.step(k_next):
                 break
             k_max, j = k_next, j + 1
         if not prove(i, j):
