@@ -17,7 +17,7 @@ from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Sphere
 from urrrt.errors import TrajectoryCollision
 from urrrt.kinematics.robot import Robot
-from urrrt.timing.certify import ChordChecker, certify_curve
+from urrrt.timing.certify import ChordChecker, CurveProof, certify_curve, prove_curve
 from urrrt.timing.curves import BlendedPath, blend_radius, curvature, spline_path
 from urrrt.timing.retime import RetimeSettings, _Clock, _retime_once, retime
 from urrrt.timing.trajectory import remove_duplicates
@@ -191,3 +191,79 @@ def test_samples_too_far_apart_on_an_arc_are_split_and_still_proven(robot, monke
     assert all(_dense_curve_free(truth, piece) for piece in traj.pieces)
     for a, b in zip(traj.q[:-1], traj.q[1:], strict=True):
         assert all(not truth.collides(a + t * (b - a)) for t in np.linspace(0, 1, 11))
+
+
+# ------------------------------------------------------------ reusing a curve's proof
+def test_proof_covers_a_step_only_within_the_slack_of_every_chord_it_meets():
+    """CurveProof.covers against a brute force over random tilings and steps: a step is
+    covered iff every chord whose span it meets keeps ``margin / lever - deviation`` of
+    room for the step's own deviation (a straight chord, margin 0, none)."""
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        c = int(rng.integers(1, 12))
+        ends = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 3.0, c - 1)), [3.0]])
+        margin = np.where(rng.uniform(size=c) < 0.3, 0.0, rng.uniform(1e-5, 1e-3, c))
+        lever = float(rng.uniform(0.5, 2.0))
+        deviation = np.where(margin > 0, rng.uniform(0.0, 1.0, c) * margin / lever, 0.0)
+        proof = CurveProof(None, None, lever, ends[:-1], ends[1:], deviation, margin)
+        s = np.sort(np.concatenate([rng.uniform(0.0, 3.0, 40), ends[rng.integers(0, c, 3)]]))
+        step_dev = np.where(rng.uniform(size=len(s) - 1) < 0.2, 0.0,
+                            rng.uniform(0.0, 4e-4, len(s) - 1))
+        got = proof.covers(s, step_dev, lever)
+        for k in range(len(s) - 1):
+            a, b = s[k], s[k + 1]
+            meets = [i for i in range(c) if ends[i + 1] > a and ends[i] < b] if b > a else \
+                [i for i in range(c) if ends[i] <= a < ends[i + 1]][:1]
+            room = min(margin[i] / lever - deviation[i] if margin[i] > 0 else 0.0
+                       for i in meets)
+            assert got[k] == (step_dev[k] <= room), (k, a, b, meets)
+
+
+def test_verification_reuses_a_proof_only_of_the_same_curve_on_the_same_geometry(robot):
+    """A blend that cuts the ball, proven on the scene without it: that proof does not
+    hold for the ball's scene, so the verification proves the samples itself and names
+    the collision; on its own scene the proof holds."""
+    curve, ball = _blend_obstacle(robot, 0.2)
+    scene = Scene(robot, (ball,), padding=0.0)
+    empty = Scene(robot, (), padding=0.0)
+    settings = RetimeSettings(blend_deviation=0.2)
+    traj = _retime_once(robot, L_PATH, remove_duplicates(L_PATH), None, "linear-blend", 0.2,
+                        settings, _Clock(time.perf_counter(), 60.0))
+    piece = traj.pieces[0]
+    proof = prove_curve(ChordChecker(empty), piece)
+    assert isinstance(proof, CurveProof)
+    assert proof.holds_for(piece, empty) and not proof.holds_for(piece, scene)
+    assert not proof.holds_for(BlendedPath(piece.waypoints_q, piece.radii), empty)
+    with pytest.raises(TrajectoryCollision, match="ball"):
+        verify_trajectory(traj, robot, scene, proofs=(proof,))
+    verify_trajectory(traj, robot, empty, proofs=(proof,))
+
+
+def test_a_reused_proof_leaves_few_chords_and_agrees_with_dense_truth(robot, monkeypatch):
+    """retime hands the verification its curves' proofs: the samples' steps they cover
+    need no chord of their own (most of them), and every step is free under the
+    independent model."""
+    obstacles = (Box("left", (-0.35, 0.45, 0.35), (0.2, 0.2, 0.7)),
+                 Box("right", (-0.35, -0.45, 0.35), (0.2, 0.2, 0.7)))
+    scene = Scene(robot, obstacles, padding=0.01)
+    traj = retime(robot, L_PATH, scene)
+    padded = ChordChecker(scene)
+    free = ChordChecker(scene.unpadded(), padded.base, dense_lines=True)
+    proofs = tuple(prove_curve(padded, piece, fallback=free) for piece in traj.pieces)
+    assert all(isinstance(pr, CurveProof) for pr in proofs)
+    checks = []
+    original = ChordChecker.check
+
+    def counting(self, q_a, q_b, margin):
+        checks.append(margin)
+        return original(self, q_a, q_b, margin)
+
+    monkeypatch.setattr(ChordChecker, "check", counting)
+    assert certify_trajectory(traj, scene, chords=free) == len(traj.t) - 1
+    alone = len(checks)
+    checks.clear()
+    assert certify_trajectory(traj, scene, chords=free, proofs=proofs) == len(traj.t) - 1
+    assert len(checks) < 0.5 * alone
+    truth = build_truth(robot, obstacles)
+    for a, b in zip(traj.q[:-1], traj.q[1:], strict=True):
+        assert not truth.collides(a) and not truth.collides(0.5 * (a + b))

@@ -34,6 +34,12 @@ streams -- lie in the same convex tube of radius ``delta`` around the covering c
 and are proven with the curve.  Covering chords end at samples; where one interval
 between two samples is split, the straight step between the samples is proven as a
 segment of its own.
+
+A curve's proof (:func:`prove_curve`) is kept as a :class:`CurveProof`: the chords, their
+deviation bounds and margins.  A straight step between two points of the curve that
+leaves it by ``d`` is inside the proven tube of every chord whose span it meets with
+``d <= margin / lever - deviation``; :func:`urrrt.timing.verify.certify_trajectory` uses
+that (:meth:`CurveProof.covers`) for the steps between samples and proves the others.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from urrrt.collision.checker import MotionChecker
+from urrrt.collision.scene import Scene
 from urrrt.timing.curves import BlendedPath, curvature, curve_nodes, kinks
 
 log = logging.getLogger(__name__)
@@ -211,7 +218,7 @@ class Uncertified:
 
 def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | None = None,
                   deadline: float = math.inf, fallback: ChordChecker | None = None,
-                  depth: int = 0) -> Uncertified | None:
+                  depth: int = 0, record: list | None = None) -> Uncertified | None:
     """Prove ``curve`` free between the nodes ``s`` (and, with ``q``, the chords between
     consecutive points ``q``); see the module docstring.
 
@@ -230,6 +237,9 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         fallback: a straight chord ``checker`` cannot prove is given to its
             :meth:`ChordChecker.check_line` (retiming: the unpadded scene).
         depth: splits already made above these nodes.
+        record: a list to append every proven chord to, as ``(s0, s1, deviation,
+            margin)`` (rad, rad, rad, m: the curve on [s0, s1] is within ``deviation`` of
+            the chord, certified free with ``margin`` m more than the padding), or None.
 
     Returns:
         None when every chord is certified, else the first :class:`Uncertified` chord.
@@ -265,19 +275,25 @@ def certify_nodes(checker: ChordChecker, curve, s: np.ndarray, q: np.ndarray | N
         if margin == 0.0:  # a straight stretch: no finer chord is closer to it
             tried[0] = 0.0
             segments = _segments(curve, s[i], s[j])
-            if checker.known_free(segments) or checker.check(c[i], c[j], 0.0) or \
-                    checker.segments_free(segments):
-                return True
-            return fallback is not None and fallback.check_line(c[i], c[j], segments)
+            if not (checker.known_free(segments) or checker.check(c[i], c[j], 0.0) or
+                    checker.segments_free(segments) or (
+                        fallback is not None and fallback.check_line(c[i], c[j], segments))):
+                return False
+            if record is not None:
+                record.append((float(s[i]), float(s[j]), deviation, 0.0))
+            return True
         if margin is not None:
             tried[0] = margin
             if checker.check(c[i], c[j], margin):
+                if record is not None:
+                    record.append((float(s[i]), float(s[j]), deviation, margin))
                 return True
         if j - i >= 2:
             mid = (i + j) // 2
             return prove(i, mid) and prove(mid, j)
         tried[0] = DEVIATION_MARGIN if margin is None else margin
-        return _split(checker, curve, s[i], s[j], k_max, q, i, deadline, fallback, depth)
+        return _split(checker, curve, s[i], s[j], k_max, q, i, deadline, fallback, depth,
+                      record)
 
     m = len(s)
     # The merge visits every node (every sample in a trajectory's proof): on Python floats.
@@ -303,7 +319,7 @@ def _segments(curve, s0: float, s1: float) -> list[tuple[np.ndarray, np.ndarray]
 
 def _split(checker: ChordChecker, curve, s0: float, s1: float, kappa: float,
            q: np.ndarray | None, i: int, deadline: float,
-           fallback: ChordChecker | None, depth: int) -> bool:
+           fallback: ChordChecker | None, depth: int, record: list | None = None) -> bool:
     """One interval whose chord could not be proven: the curve on [s0, s1] as finer chords
     (at least two, each within the margin ladder), and the straight step between the two
     points ``q[i], q[i + 1]`` (when given) as a segment of its own."""
@@ -314,12 +330,87 @@ def _split(checker: ChordChecker, curve, s0: float, s1: float, kappa: float,
         return False
     n = max(2, math.ceil((s1 - s0) / checker.step(kappa)))
     return certify_nodes(checker, curve, np.linspace(s0, s1, n + 1), None, deadline,
-                         fallback, depth + 1) is None
+                         fallback, depth + 1, record) is None
 
 
 def certify_curve(checker: ChordChecker, curve, deadline: float = math.inf,
                   fallback: ChordChecker | None = None) -> Uncertified | None:
     """Prove a whole curve free: :func:`certify_nodes` on its breakpoints, curved stretches
     cut to the chord length :data:`DEVIATION_MARGIN` covers."""
-    return certify_nodes(checker, curve, curve_nodes(curve, checker.step), None, deadline,
-                         fallback)
+    proof = prove_curve(checker, curve, deadline, fallback)
+    return proof if isinstance(proof, Uncertified) else None
+
+
+def prove_curve(checker: ChordChecker, curve, deadline: float = math.inf,
+                fallback: ChordChecker | None = None) -> CurveProof | Uncertified:
+    """:func:`certify_curve`, returning what it proved: the :class:`CurveProof` of every
+    chord, or the first :class:`Uncertified` chord."""
+    chords: list = []
+    failed = certify_nodes(checker, curve, curve_nodes(curve, checker.step), None, deadline,
+                           fallback, record=chords)
+    if failed is not None:
+        return failed
+    a = np.array(sorted(chords), dtype=float).reshape(-1, 4)
+    return CurveProof(curve, checker.scene, checker.lever, a[:, 0], a[:, 1], a[:, 2], a[:, 3])
+
+
+@dataclass(frozen=True, eq=False)
+class CurveProof:
+    """What :func:`prove_curve` proved about one curve object: chords that tile it, each
+    certified free on ``scene`` with a margin that covers the curve's deviation from it.
+
+    A chord certified with margin m keeps every configuration within ``m / lever`` rad
+    (L2) of it free with the padding (the lever-arm bound of the module docstring).  So
+    any point within ``slack = m / lever - deviation`` of the curve on the chord's span is
+    free too -- in particular a straight step between two points of the curve that leaves
+    it by less than the slack (:meth:`covers`).  A straight chord (margin 0) has no slack.
+
+    Attributes:
+        curve: the curve proven (the object itself: a proof is only used for it).
+        scene: the scene it was proven on (its padding, >= 0, was applied).
+        lever: the |W[p]|_2 bound used, m/rad.
+        s0, s1: (C,) spans of the chords, rad, sorted.
+        deviation: (C,) bounds of the curve's distance from each chord, rad.
+        margin: (C,) margin each chord was certified with, m.
+    """
+
+    curve: object
+    scene: Scene
+    lever: float
+    s0: np.ndarray
+    s1: np.ndarray
+    deviation: np.ndarray
+    margin: np.ndarray
+
+    def holds_for(self, curve, scene) -> bool:
+        """Whether this proves ``curve`` (the same object) free on ``scene.unpadded()``:
+        proven on the same geometry (the same unpadded scene) with a padding >= 0, and
+        its chords tile the curve's whole interval."""
+        end = float(curve.path_interval[1])
+        return (self.curve is curve and self.scene.padding >= 0.0
+                and self.scene.unpadded() is scene.unpadded() and len(self.s0) > 0
+                and self.s0[0] == 0.0 and self.s1[-1] == end
+                and bool(np.all(self.s0[1:] == self.s1[:-1])))
+
+    def covers(self, s: np.ndarray, deviation: np.ndarray, lever: float,
+               max_overlap: int = 16) -> np.ndarray:
+        """(M - 1,) whether each straight step between points of the curve at ``s`` (M,)
+        increasing rad, that leaves it by at most ``deviation`` (M - 1,) rad, is inside the
+        proven tube: within the slack of every chord its span meets (lever: the larger of
+        this proof's and the caller's, m/rad).  A step that meets more than
+        ``max_overlap`` chords is reported as not covered (the caller proves it)."""
+        lever = max(lever, self.lever)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slack = np.where(self.margin > 0.0, self.margin / lever - self.deviation,
+                             np.where(self.margin == 0.0, 0.0, -np.inf))
+        first = np.searchsorted(self.s1, s[:-1], side="right")  # first chord ending after
+        last = np.searchsorted(self.s0, s[1:], side="left") - 1  # last chord starting before
+        last = np.maximum(last, first)  # a step of zero length on a chord boundary
+        n = len(slack)
+        ok = (first < n) & (last - first < max_overlap)
+        worst = np.full(len(first), np.inf)
+        for k in range(max_overlap):
+            c = first + k
+            use = ok & (c <= last)
+            worst[use] = np.minimum(worst[use], slack[np.minimum(c[use], n - 1)])
+        return ok & (deviation <= worst)

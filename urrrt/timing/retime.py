@@ -55,7 +55,7 @@ import pinocchio as pin
 from urrrt.errors import RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
 from urrrt.settings import setting, validate
-from urrrt.timing.certify import ChordChecker, Uncertified, certify_curve
+from urrrt.timing.certify import ChordChecker, CurveProof, Uncertified, prove_curve
 from urrrt.timing.curves import (
     BlendedPath,
     blend_radius,
@@ -298,10 +298,13 @@ def _check_sample_count(samples: int, duration_s: float, settings: RetimeSetting
 
 @dataclass(frozen=True)
 class _Chords:
-    """The chord checkers of one retime call: the scene's, and its unpadded scene's."""
+    """The chord checkers of one retime call: the scene's, and its unpadded scene's; and
+    the proofs of the curves found free (handed to the verification, which checks what
+    each proves: :func:`urrrt.timing.verify.certify_trajectory`)."""
 
     padded: ChordChecker
     free: ChordChecker
+    proofs: list[CurveProof] = dataclasses.field(default_factory=list)
 
 
 def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray,
@@ -345,7 +348,9 @@ def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray,
     )
     clock.check("verifying the trajectory")
     verify_trajectory(traj, robot, None if chords is None else chords.padded.scene,
-                      time_limit_s=clock.left(), chords=None if chords is None else chords.free)
+                      time_limit_s=clock.left(), chords=None if chords is None else chords.free,
+                      proofs=() if chords is None else tuple(
+                          pr for pr in chords.proofs if any(pr.curve is c for c in pieces)))
     if tcp_limit is not None:
         verify_tcp_speed(traj, tcp_limit.tcp_positions(traj.q), tcp_limit.speed_m_s)
     t_end = time.perf_counter()
@@ -371,18 +376,21 @@ def _check_path(robot: Robot, path: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------ curves
 def _first_collision(curve, chords: _Chords | None, clock: _Clock) -> Uncertified | None:
     """The first chord of the curve that cannot be proven free with the padding (its
-    straight stretches: at least without), or None if it passes."""
+    straight stretches: at least without), or None if it passes (its proof is kept in
+    ``chords.proofs``)."""
     if chords is None:
         return None
     clock.check("checking the curve")
     try:
-        failed = certify_curve(chords.padded, curve, clock.deadline, chords.free)
+        proof = prove_curve(chords.padded, curve, clock.deadline, chords.free)
     except TimeoutError:
         raise clock.expired("checking the curve") from None
-    if failed is not None:
-        log.debug("curve not certified on s in [%.4f, %.4f] (margin %.3g m)", failed.s0,
-                  failed.s1, failed.margin_m)
-    return failed
+    if isinstance(proof, Uncertified):
+        log.debug("curve not certified on s in [%.4f, %.4f] (margin %.3g m)", proof.s0,
+                  proof.s1, proof.margin_m)
+        return proof
+    chords.proofs.append(proof)
+    return None
 
 
 def _blended_pieces(waypoints: np.ndarray, chords: _Chords | None, deviation: float,

@@ -6,7 +6,9 @@ margin, built once per scene), so "valid" always means "free under the real geom
 * A trajectory (retiming, the pipeline's verify stage) is *proven* free by the certified
   motion checker: the curve its samples lie on, and the chords between consecutive
   samples, covered by chords checked with a margin for their deviation
-  (:mod:`urrrt.timing.certify`).  Its clearance figure is the exact coal distance at
+  (:mod:`urrrt.timing.certify`); where retime hands it the proof of a piece, the steps
+  between samples that proof covers are not certified again, each condition checked
+  here (:func:`certify_trajectory`).  Its clearance figure is the exact coal distance at
   the samples the checker's lower bounds leave in question (:func:`trajectory_clearance`).
 * A planned path in the benchmark is checked densely and exactly (:func:`verify_path`):
   the benchmark's truth is independent of the checker it measures.
@@ -25,7 +27,14 @@ from urrrt.collision.clearance import ObstacleClearance
 from urrrt.collision.scene import DenseCheck, Scene, dense_state_count
 from urrrt.errors import InvalidArgument, RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
-from urrrt.timing.certify import DENSE_STEP, SAMPLE_TOL, ChordChecker, certify_nodes
+from urrrt.timing.certify import (
+    DENSE_STEP,
+    SAMPLE_TOL,
+    ChordChecker,
+    CurveProof,
+    certify_nodes,
+)
+from urrrt.timing.curves import curvature
 from urrrt.timing.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -83,7 +92,8 @@ def dense_check_until(scene: Scene, path: np.ndarray, step: float,
 
 
 def verify_trajectory(traj: Trajectory, robot: Robot, scene=None, *,
-                      time_limit_s: float = math.inf, chords: ChordChecker | None = None) -> None:
+                      time_limit_s: float = math.inf, chords: ChordChecker | None = None,
+                      proofs: tuple[CurveProof, ...] = ()) -> None:
     """Check a trajectory against the limits, its endpoints and the unpadded meshes.
 
     Checks, each raising :class:`RetimeError` with the first offending sample:
@@ -111,6 +121,7 @@ def verify_trajectory(traj: Trajectory, robot: Robot, scene=None, *,
         scene: the scene, or None to skip the collision check.
         time_limit_s: wall-clock limit, s, of the collision proof.
         chords: the unpadded scene's chord checker, to reuse (default: a new one).
+        proofs: proofs of the trajectory's pieces, to reuse (see :func:`certify_trajectory`).
 
     Raises:
         RetimeError: the first failed check, too many samples, or the time limit.
@@ -170,11 +181,12 @@ def verify_trajectory(traj: Trajectory, robot: Robot, scene=None, *,
             raise RetimeError(f"the trajectory is not at rest at the {name}")
     if scene is not None:
         certify_trajectory(traj, scene, time_limit_s=max(deadline - time.perf_counter(), 0.0),
-                           chords=chords)
+                           chords=chords, proofs=proofs)
 
 
 def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = math.inf,
-                       chords: ChordChecker | None = None) -> int:
+                       chords: ChordChecker | None = None,
+                       proofs: tuple[CurveProof, ...] = ()) -> int:
     """Prove the trajectory collision-free on ``scene.unpadded()`` (a proof: "free" is
     exact or conservative).
 
@@ -187,10 +199,22 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
     :data:`urrrt.timing.certify.SAMPLE_TOL`), each straight step between consecutive
     samples is certified.
 
+    A piece may come with a :class:`urrrt.timing.certify.CurveProof` of that very curve
+    object (``proofs``: retime proves each piece with the padding before timing it).  It
+    is used only where it proves the samples' steps, each condition checked here: it was
+    proven on this scene's geometry with a padding >= 0 and its chords tile the piece
+    (:meth:`CurveProof.holds_for`); the samples lie on the piece (to SAMPLE_TOL, checked
+    above); and each straight step between two samples, which leaves the curve by at most
+    ``kappa ds^2 / 8`` plus the samples' distance from it, stays within the slack of every
+    proven chord its span meets (:meth:`CurveProof.covers`).  Every step it does not cover
+    is proven here as without a proof (runs of consecutive steps, by
+    :func:`urrrt.timing.certify.certify_nodes` between their samples).
+
     Args:
         traj: the trajectory.  scene: its scene (the padding is ignored).
         time_limit_s: wall-clock limit, s.
         chords: ``scene.unpadded()``'s chord checker, to reuse (default: a new one).
+        proofs: proofs of pieces of the trajectory (any order; others are ignored).
 
     Returns:
         The number of chords certified.
@@ -215,10 +239,12 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
         if _on_curve(traj):
             for p, piece in enumerate(traj.pieces):
                 idx, s = traj.piece_samples(p)
-                failed = certify_nodes(chords, piece, s, q[idx], deadline, chords)
-                if failed is not None:
-                    raise _unproven(free, traj, int(idx[failed.first]), int(idx[failed.last]),
-                                    failed.margin_m)
+                for a, b in _unproven_runs(piece, s, q[idx], chords, proofs, free):
+                    failed = certify_nodes(chords, piece, s[a:b + 1], q[idx[a:b + 1]],
+                                           deadline, chords)
+                    if failed is not None:
+                        raise _unproven(free, traj, int(idx[a + failed.first]),
+                                        int(idx[a + failed.last]), failed.margin_m)
                 n += len(idx) - 1
             return n
         for k in range(len(q) - 1):
@@ -231,6 +257,22 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
         raise _expired("verification", time_limit_s,
                        f"in the collision proof of {len(q)} samples") from None
     return n
+
+
+def _unproven_runs(piece, s: np.ndarray, q: np.ndarray, chords: ChordChecker,
+                   proofs: tuple[CurveProof, ...], free: Scene) -> list[tuple[int, int]]:
+    """The runs ``(a, b)`` of sample indices of one piece (nodes ``s`` (M,) rad, points
+    ``q`` (M, 6) rad) whose steps a..b no proof in ``proofs`` covers: all of them
+    (``[(0, M - 1)]``) without a proof of this piece."""
+    proof = next((pr for pr in proofs if pr.holds_for(piece, free)), None)
+    if proof is None or len(s) < 2:
+        return [(0, len(s) - 1)]
+    eps = np.linalg.norm(q - piece(s), axis=1)
+    deviation = curvature(piece, s) * np.diff(s) ** 2 / 8.0 + np.maximum(eps[:-1], eps[1:])
+    bad = ~proof.covers(s, deviation, chords.lever)
+    # runs of uncovered steps k (from sample k to k + 1): [a, b] in samples
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], bad, [False]]).astype(np.int8)))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def _on_curve(traj: Trajectory) -> bool:
