@@ -236,10 +236,11 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
         return 0
     n = 0
     try:
-        if _on_curve(traj):
+        offsets = _curve_offsets(traj)
+        if offsets is not None:
             for p, piece in enumerate(traj.pieces):
                 idx, s = traj.piece_samples(p)
-                for a, b in _unproven_runs(piece, s, q[idx], chords, proofs, free):
+                for a, b in _unproven_runs(piece, s, offsets[p], chords, proofs, free):
                     failed = certify_nodes(chords, piece, s[a:b + 1], q[idx[a:b + 1]],
                                            deadline, chords)
                     if failed is not None:
@@ -259,15 +260,14 @@ def certify_trajectory(traj: Trajectory, scene: Scene, *, time_limit_s: float = 
     return n
 
 
-def _unproven_runs(piece, s: np.ndarray, q: np.ndarray, chords: ChordChecker,
+def _unproven_runs(piece, s: np.ndarray, eps: np.ndarray, chords: ChordChecker,
                    proofs: tuple[CurveProof, ...], free: Scene) -> list[tuple[int, int]]:
-    """The runs ``(a, b)`` of sample indices of one piece (nodes ``s`` (M,) rad, points
-    ``q`` (M, 6) rad) whose steps a..b no proof in ``proofs`` covers: all of them
-    (``[(0, M - 1)]``) without a proof of this piece."""
+    """The runs ``(a, b)`` of sample indices of one piece (nodes ``s`` (M,) rad, the
+    samples' distances ``eps`` (M,) rad from the piece) whose steps a..b no proof in
+    ``proofs`` covers: all of them (``[(0, M - 1)]``) without a proof of this piece."""
     proof = next((pr for pr in proofs if pr.holds_for(piece, free)), None)
     if proof is None or len(s) < 2:
         return [(0, len(s) - 1)]
-    eps = np.linalg.norm(q - piece(s), axis=1)
     deviation = curvature(piece, s) * np.diff(s) ** 2 / 8.0 + np.maximum(eps[:-1], eps[1:])
     bad = ~proof.covers(s, deviation, chords.lever)
     # runs of uncovered steps k (from sample k to k + 1): [a, b] in samples
@@ -275,16 +275,20 @@ def _unproven_runs(piece, s: np.ndarray, q: np.ndarray, chords: ChordChecker,
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def _on_curve(traj: Trajectory) -> bool:
-    """Whether every sample of ``traj`` lies on its recorded piece to SAMPLE_TOL rad."""
+def _curve_offsets(traj: Trajectory) -> list[np.ndarray] | None:
+    """Per piece, the (M_p,) distances (rad, L2) of its samples from their points on it;
+    None unless every sample of ``traj`` lies on its recorded piece to SAMPLE_TOL rad."""
     if traj.s is None or not 0 < len(traj.piece_starts) == len(traj.pieces):
-        return False
+        return None
+    offsets = []
     for p, piece in enumerate(traj.pieces):
         idx, s = traj.piece_samples(p)
-        if float(np.max(np.linalg.norm(piece(s) - traj.q[idx], axis=1))) > SAMPLE_TOL:
+        eps = np.linalg.norm(piece(s) - traj.q[idx], axis=1)
+        if float(np.max(eps)) > SAMPLE_TOL:
             log.debug("the samples of piece %d are not on it: verifying the sample chords", p)
-            return False
-    return True
+            return None
+        offsets.append(eps)
+    return offsets
 
 
 def _unproven(free: Scene, traj: Trajectory, a: int, b: int,
