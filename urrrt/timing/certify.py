@@ -409,7 +409,8 @@ class CurveProof:
         n = len(slack)
         ok = (first < n) & (last - first < max_overlap)
         worst = np.full(len(first), np.inf)
-        for k in range(max_overlap):
+        widest = int(np.max(np.where(ok, last - first, 0), initial=0)) + 1
+        for k in range(min(widest, max_overlap)):
             c = first + k
             use = ok & (c <= last)
             worst[use] = np.minimum(worst[use], slack[np.minimum(c[use], n - 1)])
