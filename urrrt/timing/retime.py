@@ -55,7 +55,7 @@ import pinocchio as pin
 from urrrt.errors import RetimeError, TrajectoryCollision
 from urrrt.kinematics.robot import Robot
 from urrrt.settings import setting, validate
-from urrrt.timing.certify import ChordChecker, Uncertified, certify_curve
+from urrrt.timing.certify import ChordChecker, CurveProof, Uncertified, prove_curve
 from urrrt.timing.curves import (
     BlendedPath,
     blend_radius,
@@ -72,15 +72,19 @@ from urrrt.timing.verify import (
 log = logging.getLogger(__name__)
 
 METHODS = ("auto", "linear-blend", "spline")
-#: toppra solves with limits scaled by (1 - LIMIT_MARGIN): between its gridpoints
-#: the curvature term of an arc may exceed the gridpoint value by ~dphi^2 / 8.
-LIMIT_MARGIN = 1e-3
+#: Largest turn (rad) of an arc between two toppra gridpoints.
+ARC_GRID_DPHI = 0.1
+#: toppra solves with limits scaled by (1 - LIMIT_MARGIN): between its gridpoints the
+#: curvature term of an arc may exceed the gridpoint value by ~dphi^2 / 8 (1.25e-3 at
+#: :data:`ARC_GRID_DPHI`); the samples are verified against the limits themselves.
+LIMIT_MARGIN = 2e-3
 _MAX_REPAIRS = 12
 _SHRINK = 0.3
-#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing (0.1 rad
-#: at the usual 0.02: on the public set's paths 30 % fewer gridpoints than at 2.5, and
-#: toppra's time with them, for durations 0.03 % longer on average, 0.11 % at most).
-LINE_GRID_FACTOR = 5.0
+#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing (0.2 rad
+#: at the usual 0.02).  On the public set's paths this and :data:`ARC_GRID_DPHI` take
+#: 35 % fewer gridpoints than 5 and 0.05 (104 a path, was 160), and toppra's time with
+#: them, for durations 0.2 % longer in total.
+LINE_GRID_FACTOR = 10.0
 #: Gridpoints at the arc spacing next to each end of a BlendedPath.
 END_GRID_STEPS = 10
 #: Most toppra gridpoints of one curve (toppra needs about 1.4 kB and 70 us a gridpoint;
@@ -294,10 +298,13 @@ def _check_sample_count(samples: int, duration_s: float, settings: RetimeSetting
 
 @dataclass(frozen=True)
 class _Chords:
-    """The chord checkers of one retime call: the scene's, and its unpadded scene's."""
+    """The chord checkers of one retime call: the scene's, and its unpadded scene's; and
+    the proofs of the curves found free (handed to the verification, which checks what
+    each proves: :func:`urrrt.timing.verify.certify_trajectory`)."""
 
     padded: ChordChecker
     free: ChordChecker
+    proofs: list[CurveProof] = dataclasses.field(default_factory=list)
 
 
 def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray,
@@ -341,7 +348,9 @@ def _retime_once(robot: Robot, path: np.ndarray, waypoints: np.ndarray,
     )
     clock.check("verifying the trajectory")
     verify_trajectory(traj, robot, None if chords is None else chords.padded.scene,
-                      time_limit_s=clock.left(), chords=None if chords is None else chords.free)
+                      time_limit_s=clock.left(), chords=None if chords is None else chords.free,
+                      proofs=() if chords is None else tuple(
+                          pr for pr in chords.proofs if any(pr.curve is c for c in pieces)))
     if tcp_limit is not None:
         verify_tcp_speed(traj, tcp_limit.tcp_positions(traj.q), tcp_limit.speed_m_s)
     t_end = time.perf_counter()
@@ -367,18 +376,21 @@ def _check_path(robot: Robot, path: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------ curves
 def _first_collision(curve, chords: _Chords | None, clock: _Clock) -> Uncertified | None:
     """The first chord of the curve that cannot be proven free with the padding (its
-    straight stretches: at least without), or None if it passes."""
+    straight stretches: at least without), or None if it passes (its proof is kept in
+    ``chords.proofs``)."""
     if chords is None:
         return None
     clock.check("checking the curve")
     try:
-        failed = certify_curve(chords.padded, curve, clock.deadline, chords.free)
+        proof = prove_curve(chords.padded, curve, clock.deadline, chords.free)
     except TimeoutError:
         raise clock.expired("checking the curve") from None
-    if failed is not None:
-        log.debug("curve not certified on s in [%.4f, %.4f] (margin %.3g m)", failed.s0,
-                  failed.s1, failed.margin_m)
-    return failed
+    if isinstance(proof, Uncertified):
+        log.debug("curve not certified on s in [%.4f, %.4f] (margin %.3g m)", proof.s0,
+                  proof.s1, proof.margin_m)
+        return proof
+    chords.proofs.append(proof)
+    return None
 
 
 def _blended_pieces(waypoints: np.ndarray, chords: _Chords | None, deviation: float,
@@ -474,7 +486,7 @@ def _checked_spline(waypoints: np.ndarray, chords: _Chords | None, clock: _Clock
 def _gridpoints(curve) -> np.ndarray:
     s_end = float(curve.path_interval[1])
     ds = min(0.02, s_end / 100.0)
-    # Lines and knot intervals take <= s_end / ds + 2 points each; an arc <= pi / dphi + 3.
+    # Lines and knot intervals take <= s_end / ds + 2 points each; an arc <= pi / ARC_GRID_DPHI + 3.
     n_parts = len(curve.s_breaks) if isinstance(curve, BlendedPath) else len(curve.ss_waypoints)
     bound = s_end / ds + 66 * n_parts
     if bound > MAX_GRIDPOINTS:
@@ -492,7 +504,8 @@ def _gridpoints(curve) -> np.ndarray:
         # ends, where the piece starts and stops at rest, the grid stays at ds: the
         # accelerating stretch can be shorter than a coarse interval at low scales.
         ends = np.arange(0.0, min(END_GRID_STEPS * ds, 0.5 * s_end), ds)
-        grid = np.unique(np.concatenate([curve.gridpoints(ds, line_ds=LINE_GRID_FACTOR * ds),
+        grid = np.unique(np.concatenate([curve.gridpoints(ds, ARC_GRID_DPHI,
+                                                         line_ds=LINE_GRID_FACTOR * ds),
                                          ends, s_end - ends]))
         return grid[np.concatenate([[True], np.diff(grid) > 1e-9])]
     knots = curve.ss_waypoints
