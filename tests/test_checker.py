@@ -18,7 +18,14 @@ from independent import build_truth, cube_stl, dense_free, shape_geometry
 from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
-from urrrt.collision.checker import hull_model, pack_hulls, pack_obstacles, pack_robot, pack_surface
+from urrrt.collision.checker import (
+    _split_triangles,
+    hull_model,
+    pack_hulls,
+    pack_obstacles,
+    pack_robot,
+    pack_surface,
+)
 from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Capsule, Cylinder, Floor, Mesh, Sphere, Tool
 from urrrt.io.problems import load_problem
@@ -296,12 +303,16 @@ def _mesh(truth, g):
 
 
 def test_pack_robot_spheres_cover_every_triangle(robot):
-    """Each triangle has one covering sphere that holds its three vertices (so the whole
-    triangle); the outer sphere holds every covering sphere."""
+    """Every point of every triangle (a barycentric grid of 66 points, corners and edges
+    included) lies in one of its geometry's covering spheres; the outer sphere holds
+    every covering sphere; the long triangles no longer set the radii (the UR5's upper
+    arm and forearm were covered by 0.14 m spheres when whole triangles went to slabs)."""
     scene = Scene(robot, (), tool=TOOL)
     truth = build_truth(robot, tool=TOOL)
     rp = pack_robot(scene)
     assert len(rp.geom_joint) == scene.n_robot_geoms == truth.n_robot
+    n = 10
+    bary = np.array([(i, j, n - i - j) for i in range(n + 1) for j in range(n + 1 - i)]) / n
     n_meshes = 0
     for g in range(scene.n_robot_geoms):
         s = slice(rp.sphere_start[g], rp.sphere_start[g] + rp.sphere_count[g])
@@ -314,10 +325,35 @@ def test_pack_robot_spheres_cover_every_triangle(robot):
             continue
         n_meshes += 1
         verts, tris = _mesh(truth, g)
-        # (T, 3 vertices, K spheres): distance of each vertex from each centre
-        d = np.linalg.norm(verts[tris][:, :, None, :] - c[None, None], axis=-1)
-        assert np.all(np.any(np.all(d <= r + 1e-12, axis=1), axis=1)), g
+        pts = np.einsum("kc,tcx->tkx", bary, verts[tris]).reshape(-1, 3)
+        d = np.linalg.norm(pts[:, None, :] - c[None], axis=-1)
+        assert np.all(np.any(d <= r + 1e-12, axis=1)), g
+        assert r.max() < 0.1, g
     assert n_meshes == 7  # the UR5's link meshes, base to wrist 3
+
+
+def _areas(tri: np.ndarray) -> np.ndarray:
+    """(T,) m^2 areas of triangles (T, 3, 3)."""
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def test_split_triangles_tile_each_triangle_with_short_pieces():
+    """The pieces of a triangle have no edge longer than asked, lie in it (barycentric
+    coordinates in [0, 1]) and add up to its area."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        tri = rng.normal(size=(1, 3, 3)) * rng.uniform(0.01, 0.5)
+        longest = rng.uniform(0.01, 0.1)
+        pieces = _split_triangles(tri, longest)
+        edge = np.linalg.norm(pieces[:, [1, 2, 0]] - pieces, axis=2)
+        assert edge.max() <= longest
+        assert np.isclose(_areas(pieces).sum(), _areas(tri)[0], rtol=1e-9)
+        # corners in the triangle: solve p = a + u (b - a) + v (c - a) in least squares
+        a, b, c = tri[0]
+        basis = np.stack([b - a, c - a], axis=1)
+        uv, *_ = np.linalg.lstsq(basis, (pieces.reshape(-1, 3) - a).T, rcond=None)
+        assert np.all(uv >= -1e-9) and np.all(uv.sum(axis=0) <= 1 + 1e-9)
+        assert np.allclose(basis @ uv + a[:, None], pieces.reshape(-1, 3).T, atol=1e-12)
 
 
 def test_pack_obstacles_rounded_boxes_contain_their_obstacles(robot, tmp_path):

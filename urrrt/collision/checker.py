@@ -818,15 +818,49 @@ def _joint_offsets(model: pin.Model) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- sphere covers
+def _split_triangles(corners: np.ndarray, longest: float) -> np.ndarray:
+    """Cut triangles in two at the midpoint of their longest edge until no edge is longer
+    than ``longest`` (m); the pieces of a triangle together are that triangle.
+
+    Args:
+        corners: (T, 3, 3) m, triangle corners (triangle, corner, xyz).
+    Returns:
+        (T', 3, 3) m, the pieces.
+    """
+    done = []
+    tri = corners
+    while len(tri):
+        edge = np.linalg.norm(tri[:, [1, 2, 0]] - tri, axis=2)  # edge k: corner k -> k+1
+        short = edge.max(axis=1) <= longest
+        done.append(tri[short])
+        tri = tri[~short]
+        k = edge[~short].argmax(axis=1)
+        rows = np.arange(len(tri))
+        a = tri[rows, k]
+        b = tri[rows, (k + 1) % 3]
+        c = tri[rows, (k + 2) % 3]
+        mid = 0.5 * (a + b)
+        tri = np.concatenate([np.stack([a, mid, c], axis=1), np.stack([mid, b, c], axis=1)])
+    return np.concatenate(done)
+
+
 def _covering_spheres(vertices: np.ndarray, triangles: np.ndarray, spacing: float):
     """Spheres whose union contains every triangle.
+
+    The triangles are first cut into pieces no longer than ``spacing`` along any edge
+    (:func:`_split_triangles`), so that one long triangle along a link (the UR5's upper
+    arm and forearm have some 0.27 m long) does not make its slab's sphere as large as
+    itself; the pieces go to slabs ``spacing`` thick along the mesh's principal axis, and
+    each slab's sphere contains the corners of its pieces, hence (a sphere is convex) the
+    pieces, hence the triangles.
 
     Args:
         vertices: (V, 3) m.  triangles: (T, 3) vertex indices.
     Returns:
         centers (K, 3) m, radii (K,) m.
     """
-    centroids = vertices[triangles].mean(axis=1)
+    pieces = _split_triangles(vertices[triangles], spacing)
+    centroids = pieces.mean(axis=1)
     mean = centroids.mean(axis=0)
     _, _, vt = np.linalg.svd(centroids - mean, full_matrices=False)
     axis = vt[0]
@@ -837,10 +871,9 @@ def _covering_spheres(vertices: np.ndarray, triangles: np.ndarray, spacing: floa
     label = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, k - 1)
     centers, radii = [], []
     for i in range(k):
-        tri = triangles[label == i]
-        if len(tri) == 0:
+        pts = pieces[label == i].reshape(-1, 3)
+        if len(pts) == 0:
             continue
-        pts = vertices[np.unique(tri)]
         c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         centers.append(c)
         radii.append(float(np.linalg.norm(pts - c, axis=1).max()) + 1e-9)
