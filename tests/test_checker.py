@@ -19,6 +19,7 @@ from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
 from urrrt.collision.checker import (
+    _one_joint_floor,
     _split_triangles,
     hull_model,
     pack_hulls,
@@ -192,6 +193,59 @@ def test_sphere_bounds_never_exceed_exact_distance_minus_padding(robot, tmp_path
         assert np.all(lb <= np.maximum(d, 0.0) - pad + 1e-6), names[int(np.argmax(lb - d))]
         close += int(np.sum((d > 0) & (d < 0.05)))
     assert close > 50  # the property was exercised near contact, not only far away
+
+
+def test_one_joint_self_pair_floor_holds_over_the_whole_joint_range(robot):
+    """The UR5's one one-joint self pair (wrist_2_link against ee_link, wrist 3 moves
+    them) gets a positive floor, no other self pair gets one, and the independent model's
+    exact distance over 2,000 wrist 3 angles (other joints random) never falls below it."""
+    scene = Scene(robot, ())
+    truth = build_truth(robot)
+    pairs = scene.checker.model.pairs
+    objs = scene.geometry_objects
+    self_pairs = np.flatnonzero(pairs.kind == kn.PAIR_SELF)
+    floored = [p for p in self_pairs if np.isfinite(pairs.floor[p])]
+    assert [(objs[pairs.a[p]].name, objs[pairs.b[p]].name) for p in floored] == [
+        ("wrist_2_link_0", "ee_link_0")]
+    (p,) = floored
+    assert 0.0 < pairs.floor[p] < 0.0198
+    name = (objs[pairs.a[p]].name, objs[pairs.b[p]].name)
+    rng = np.random.default_rng(11)
+    q = rng.uniform(robot.q_lower, robot.q_upper, (2000, 6))
+    q[:, 5] = np.linspace(robot.q_lower[5], robot.q_upper[5], 2000)
+    d = np.array([truth.distances(qk)[name] for qk in q])
+    assert d.min() >= pairs.floor[p]
+    # free everywhere: a whole sweep of wrist 3 is certified (the other pairs are far)
+    qa, qb = Q0.copy(), Q0.copy()
+    qa[5], qb[5] = robot.q_lower[5], robot.q_upper[5]
+    assert scene.check_motion(qa, qb)
+
+
+class _FakeQueries:
+    """A PairQueries stand-in whose pair 0 is d(q[0]) m apart (colliding below 0)."""
+
+    def __init__(self, d):
+        self.d, self.q = d, None
+
+    def place(self, q):
+        self.q = q.copy()
+
+    def collide(self, k):
+        return self.d(self.q[0]) <= 0.0
+
+    def distance(self, k):
+        return self.d(self.q[0])
+
+
+def test_one_joint_floor_is_below_the_distance_and_refuses_a_contact():
+    """On a known 1-D distance with slope at most w, the floor is positive and at most
+    its minimum; a distance that reaches 0 somewhere gets no floor."""
+    w = 0.02
+    fake = _FakeQueries(lambda t: 0.02 + 0.005 * np.sin(3.0 * t))  # |d'| <= 0.015 <= w
+    floor = _one_joint_floor(fake, 0, 0, w, np.zeros(6), -2 * np.pi, 2 * np.pi)
+    assert 0.0 < floor <= 0.015
+    touching = _FakeQueries(lambda t: 0.02 * abs(t - 1.0))  # 0 at t = 1 rad
+    assert _one_joint_floor(touching, 0, 0, w, np.zeros(6), -2 * np.pi, 2 * np.pi) == -np.inf
 
 
 def test_lever_arms_bound_the_motion_of_every_mesh_vertex(robot):

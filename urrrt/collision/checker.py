@@ -589,14 +589,98 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
                              np.full(len(order.group), kn.PAIR_GROUP)]).astype(i64)
     b_o = np.concatenate([order.slot[table.obstacle[order.direct]], order.group]).astype(i64)
     n_self = len(p_kind)
+    w_self = np.array(W).reshape(-1, lever.shape[1])
     return kn.PairPack(
         kind=np.concatenate([np.array(p_kind, dtype=i64), kind_o]),
         a=np.concatenate([np.array(p_a, dtype=i64), a_o]),
         b=np.concatenate([np.array(p_b, dtype=i64), b_o]),
         padding=np.concatenate([np.zeros(n_self), np.full(len(a_o), scene.padding)]),
-        weight=np.concatenate([np.array(W).reshape(-1, lever.shape[1]), lever[a_o]]),
+        weight=np.concatenate([w_self, lever[a_o]]),
         moving=np.concatenate([np.array(p_hi, dtype=i64), a_o]),
+        floor=np.concatenate([self_pair_floors(scene, w_self), np.full(len(a_o), -np.inf)]),
     )
+
+
+#: A one-joint self pair is proven apart over that joint's range on intervals at most
+#: this wide, rad, halved where that does not suffice ...
+FLOOR_STEP = 0.25
+#: ... down to this, rad; a pair still open there gets no floor.
+FLOOR_MIN_STEP = 1e-3
+#: An interval's bound counts only above this, m (rounding cannot make a touching pair's
+#: bound, 0 in exact arithmetic, this large; the mesh tier's tolerance is the same 1 um).
+FLOOR_TOL = 1e-6
+
+
+def self_pair_floors(scene, weight: np.ndarray) -> np.ndarray:
+    """(S,) m: per self pair (collision pair k < S, weight rows ``weight`` (S, J) m/rad
+    from :func:`pack_pairs`), a lower bound of its exact distance at every configuration
+    within the joint limits, or -inf.
+
+    Only a pair whose relative pose one joint alone changes gets a floor (on the UR5,
+    wrist_2_link against ee_link, 19.8 mm apart in every configuration): its distance is
+    a function d(q_k) of that joint, and no point moves relative to the other geometry
+    by more than ``w |dq_k|`` (``w = weight[p, k]``).  Coal's exact distance at the ends
+    s < t of an interval then bounds it inside: at ``s + tau (t - s)``,
+    ``d >= max(d(s) - w tau (t - s), d(t) - w (1 - tau)(t - s)) >= (d(s) + d(t) - w (t - s)) / 2``.
+    The range ``[q_lo[k], q_hi[k]]`` is cut into intervals at most :data:`FLOOR_STEP`
+    wide, each halved until that bound is above :data:`FLOOR_TOL`; the floor is the
+    smallest bound (-inf if an interval narrower than :data:`FLOOR_MIN_STEP` stays open).
+    """
+    robot = scene.robot
+    lo, hi = np.asarray(robot.q_lower, dtype=float), np.asarray(robot.q_upper, dtype=float)
+    floors = np.full(len(weight), -np.inf)
+    # the robot's own pairs depend on the robot only: their floors are kept with it
+    own = _ROBOT_FLOORS.setdefault(robot, {})
+    n_own = len(robot.collision_model.geometryObjects)
+    exact = None
+    for p, w_row in enumerate(weight):
+        (moving,) = np.nonzero(w_row > 0.0)
+        if len(moving) != 1:
+            continue
+        pair = scene.geom_model.collisionPairs[p]
+        key = (pair.first, pair.second) if max(pair.first, pair.second) < n_own else None
+        if key in own:
+            floors[p] = own[key]
+            continue
+        if exact is None:
+            exact = scene.queries()
+        k = int(moving[0])
+        best = _one_joint_floor(exact, p, k, float(w_row[k]), np.clip(np.zeros(len(lo)), lo, hi),
+                                float(lo[k]), float(hi[k]))
+        floors[p] = best
+        if key is not None:
+            own[key] = best
+    return floors
+
+
+def _one_joint_floor(exact, p: int, k: int, w: float, q: np.ndarray, lo: float,
+                     hi: float) -> float:
+    """The floor (m) of self pair p (see :func:`self_pair_floors`) that only joint k
+    moves, at most ``w`` m/rad, as joint k sweeps [lo, hi] rad from configuration q (J,)
+    rad (overwritten); ``exact``: the scene's :class:`PairQueries`."""
+
+    def dist(t: float) -> float:
+        q[k] = t
+        exact.place(q)
+        return -np.inf if exact.collide(p) else exact.distance(p)
+
+    n = max(1, int(np.ceil((hi - lo) / FLOOR_STEP)))
+    ts = np.linspace(lo, hi, n + 1)
+    ds = [dist(t) for t in ts]
+    todo = list(zip(ts[:-1], ts[1:], ds[:-1], ds[1:], strict=True))
+    best = np.inf
+    while todo:
+        s, t, d_s, d_t = todo.pop()
+        bound = 0.5 * (d_s + d_t - w * (t - s))
+        if bound > FLOOR_TOL:
+            best = min(best, bound)
+            continue
+        if t - s < FLOOR_MIN_STEP or not (d_s > 0.0 and d_t > 0.0):
+            return -np.inf
+        m = 0.5 * (s + t)
+        d_m = dist(m)
+        todo += [(s, m, d_s, d_m), (m, t, d_m, d_t)]
+    return float(best)
 
 
 def coal_pairs(scene, slots: dict[int, tuple[int, int]]) -> np.ndarray:
@@ -777,6 +861,11 @@ def geometry_pack(geom) -> GeometryPack:
 #: GeometryPacks of each robot's own collision geometries, built on first use and kept
 #: while the Robot lives (a Robot is read-only, so they never go stale).
 _ROBOT_PACKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+#: Per Robot, the floors of :func:`self_pair_floors` of its own self pairs, by pair
+#: (first, second) geometry (a Robot is read-only, so they never go stale).
+_ROBOT_FLOORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def robot_geometry_packs(scene) -> list[GeometryPack]:

@@ -35,8 +35,9 @@ COARSE_CLEARANCE = 0.25
 @numba.njit(**JIT_INLINE)
 def sphere_bounds(i, model, ws):
     """Sphere lower bounds ws.lb[i] (P,) m of (distance - padding) at node i, whose
-    geometry poses are set; also the world sphere centres ws.sphere_w[i] and the
-    minimising spheres ws.arg_s[i], ws.arg_u[i] (-1 but for self pairs)."""
+    geometry poses are set (or the pair's floor over the joint limits, if larger); also
+    the world sphere centres ws.sphere_w[i] and the minimising spheres ws.arg_s[i],
+    ws.arg_u[i] (-1 but for self pairs)."""
     robot, obstacles, pairs = model.robot, model.obstacles, model.pairs
     gR, gt = ws.geom_R[i], ws.geom_t[i]
     cw, lb, arg_s, arg_u = ws.sphere_w[i], ws.lb[i], ws.arg_s[i], ws.arg_u[i]
@@ -106,7 +107,7 @@ def sphere_bounds(i, model, ws):
                         best = d
                         bs = s
                         bu = u
-        lb[p] = best - pairs.padding[p]
+        lb[p] = max(best, pairs.floor[p]) - pairs.padding[p]
         arg_s[p] = bs
         arg_u[p] = bu
 

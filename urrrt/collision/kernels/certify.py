@@ -310,6 +310,9 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         qj[tail + 1] = j
         tail += 2
         n += 1
+    # a pair whose floor over the joint limits clears its padding is free on every
+    # segment between two configurations within them (the limits are a box)
+    always_free = pairs.floor > pairs.padding
     dq = np.empty(nj)
     while head < tail:
         i = qi[head]
@@ -323,6 +326,8 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
                 dmax = dq[k]
         open_pair = False
         for p in range(P):
+            if always_free[p]:
+                continue
             reach = pair_reach(p, i, j, dq, W, p_hi, n_r)
             gap = reach - lb[i, p] - lb[j, p]
             if gap < 0.0:

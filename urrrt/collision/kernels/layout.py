@@ -222,6 +222,9 @@ class PairPack(NamedTuple):
             side by more than ``weight[p] . |dq|``.
         moving: (P,) int64 the geometry whose axis distances tighten ``weight[p]``
             (``a``, or the deeper one of a self pair).
+        floor: (P,) m, a lower bound of the pair's distance at every configuration
+            within the joint limits (-inf where none is known); where it is above the
+            padding the pair is free everywhere, and no segment bounds it.
     """
 
     kind: np.ndarray
@@ -230,6 +233,7 @@ class PairPack(NamedTuple):
     padding: np.ndarray
     weight: np.ndarray
     moving: np.ndarray
+    floor: np.ndarray
 
 
 class HullPack(NamedTuple):
