@@ -4,9 +4,10 @@ A straight joint-space segment ``q(t) = q_a + t (q_b - q_a)``, t in [0, 1], is
 declared free only when it is *proven* free, not when a few samples are:
 
 1. **Covering spheres.**  Every robot collision geometry (URDF mesh, ee_link box,
-   attached tool) is covered by a few spheres.  Each triangle is assigned to one
-   sphere that contains all three of its vertices, so it contains the whole
-   triangle (a sphere is convex).  Every obstacle is replaced by a rounded box that
+   attached tool) is covered by a few spheres.  Each triangle is cut into pieces no
+   longer than ``SPHERE_SPACING``, and each piece is assigned to one sphere that
+   contains its three corners, so it contains the whole piece (a sphere is convex).
+   Every obstacle is replaced by a rounded box that
    contains it (box: itself; sphere/capsule: exact; cylinder/mesh: bounding box;
    floor: its plane).  The sphere-to-rounded-box distance, minimised over the
    spheres of a link, is therefore a *lower bound* ``lb`` of the exact distance
@@ -331,7 +332,7 @@ def pack_robot(scene) -> kn.RobotPack:
     """The serial chain and the robot geometries of ``scene`` with their spheres.
 
     Each geometry gets an outer sphere that contains it (only used for a coarse early
-    out), then covering spheres: each of its triangles lies inside one of them.
+    out), then covering spheres: each of its triangles lies inside their union.
 
     Raises:
         SceneError: the joints are not a serial chain.
