@@ -18,7 +18,15 @@ from independent import build_truth, cube_stl, dense_free, shape_geometry
 from scipy.spatial import ConvexHull
 
 from urrrt.collision import kernels as kn
-from urrrt.collision.checker import hull_model, pack_hulls, pack_obstacles, pack_robot, pack_surface
+from urrrt.collision.checker import (
+    _one_joint_floor,
+    _split_triangles,
+    hull_model,
+    pack_hulls,
+    pack_obstacles,
+    pack_robot,
+    pack_surface,
+)
 from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Capsule, Cylinder, Floor, Mesh, Sphere, Tool
 from urrrt.io.problems import load_problem
@@ -187,6 +195,59 @@ def test_sphere_bounds_never_exceed_exact_distance_minus_padding(robot, tmp_path
     assert close > 50  # the property was exercised near contact, not only far away
 
 
+def test_one_joint_self_pair_floor_holds_over_the_whole_joint_range(robot):
+    """The UR5's one one-joint self pair (wrist_2_link against ee_link, wrist 3 moves
+    them) gets a positive floor, no other self pair gets one, and the independent model's
+    exact distance over 2,000 wrist 3 angles (other joints random) never falls below it."""
+    scene = Scene(robot, ())
+    truth = build_truth(robot)
+    pairs = scene.checker.model.pairs
+    objs = scene.geometry_objects
+    self_pairs = np.flatnonzero(pairs.kind == kn.PAIR_SELF)
+    floored = [p for p in self_pairs if np.isfinite(pairs.floor[p])]
+    assert [(objs[pairs.a[p]].name, objs[pairs.b[p]].name) for p in floored] == [
+        ("wrist_2_link_0", "ee_link_0")]
+    (p,) = floored
+    assert 0.0 < pairs.floor[p] < 0.0198
+    name = (objs[pairs.a[p]].name, objs[pairs.b[p]].name)
+    rng = np.random.default_rng(11)
+    q = rng.uniform(robot.q_lower, robot.q_upper, (2000, 6))
+    q[:, 5] = np.linspace(robot.q_lower[5], robot.q_upper[5], 2000)
+    d = np.array([truth.distances(qk)[name] for qk in q])
+    assert d.min() >= pairs.floor[p]
+    # free everywhere: a whole sweep of wrist 3 is certified (the other pairs are far)
+    qa, qb = Q0.copy(), Q0.copy()
+    qa[5], qb[5] = robot.q_lower[5], robot.q_upper[5]
+    assert scene.check_motion(qa, qb)
+
+
+class _FakeQueries:
+    """A PairQueries stand-in whose pair 0 is d(q[0]) m apart (colliding below 0)."""
+
+    def __init__(self, d):
+        self.d, self.q = d, None
+
+    def place(self, q):
+        self.q = q.copy()
+
+    def collide(self, k):
+        return self.d(self.q[0]) <= 0.0
+
+    def distance(self, k):
+        return self.d(self.q[0])
+
+
+def test_one_joint_floor_is_below_the_distance_and_refuses_a_contact():
+    """On a known 1-D distance with slope at most w, the floor is positive and at most
+    its minimum; a distance that reaches 0 somewhere gets no floor."""
+    w = 0.02
+    fake = _FakeQueries(lambda t: 0.02 + 0.005 * np.sin(3.0 * t))  # |d'| <= 0.015 <= w
+    floor = _one_joint_floor(fake, 0, 0, w, np.zeros(6), -2 * np.pi, 2 * np.pi)
+    assert 0.0 < floor <= 0.015
+    touching = _FakeQueries(lambda t: 0.02 * abs(t - 1.0))  # 0 at t = 1 rad
+    assert _one_joint_floor(touching, 0, 0, w, np.zeros(6), -2 * np.pi, 2 * np.pi) == -np.inf
+
+
 def test_lever_arms_bound_the_motion_of_every_mesh_vertex(robot):
     """|p(q_b) - p(q_a)| <= W . |q_b - q_a| for every vertex, per pair (SSL 2005 bound)."""
     scene = Scene(robot, (Box("far", (2.0, 0.0, 0.5), (0.1, 0.1, 0.1)),), tool=TOOL)
@@ -296,12 +357,16 @@ def _mesh(truth, g):
 
 
 def test_pack_robot_spheres_cover_every_triangle(robot):
-    """Each triangle has one covering sphere that holds its three vertices (so the whole
-    triangle); the outer sphere holds every covering sphere."""
+    """Every point of every triangle (a barycentric grid of 66 points, corners and edges
+    included) lies in one of its geometry's covering spheres; the outer sphere holds
+    every covering sphere; the long triangles no longer set the radii (the UR5's upper
+    arm and forearm were covered by 0.14 m spheres when whole triangles went to slabs)."""
     scene = Scene(robot, (), tool=TOOL)
     truth = build_truth(robot, tool=TOOL)
     rp = pack_robot(scene)
     assert len(rp.geom_joint) == scene.n_robot_geoms == truth.n_robot
+    n = 10
+    bary = np.array([(i, j, n - i - j) for i in range(n + 1) for j in range(n + 1 - i)]) / n
     n_meshes = 0
     for g in range(scene.n_robot_geoms):
         s = slice(rp.sphere_start[g], rp.sphere_start[g] + rp.sphere_count[g])
@@ -314,10 +379,35 @@ def test_pack_robot_spheres_cover_every_triangle(robot):
             continue
         n_meshes += 1
         verts, tris = _mesh(truth, g)
-        # (T, 3 vertices, K spheres): distance of each vertex from each centre
-        d = np.linalg.norm(verts[tris][:, :, None, :] - c[None, None], axis=-1)
-        assert np.all(np.any(np.all(d <= r + 1e-12, axis=1), axis=1)), g
+        pts = np.einsum("kc,tcx->tkx", bary, verts[tris]).reshape(-1, 3)
+        d = np.linalg.norm(pts[:, None, :] - c[None], axis=-1)
+        assert np.all(np.any(d <= r + 1e-12, axis=1)), g
+        assert r.max() < 0.1, g
     assert n_meshes == 7  # the UR5's link meshes, base to wrist 3
+
+
+def _areas(tri: np.ndarray) -> np.ndarray:
+    """(T,) m^2 areas of triangles (T, 3, 3)."""
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def test_split_triangles_tile_each_triangle_with_short_pieces():
+    """The pieces of a triangle have no edge longer than asked, lie in it (barycentric
+    coordinates in [0, 1]) and add up to its area."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        tri = rng.normal(size=(1, 3, 3)) * rng.uniform(0.01, 0.5)
+        longest = rng.uniform(0.01, 0.1)
+        pieces = _split_triangles(tri, longest)
+        edge = np.linalg.norm(pieces[:, [1, 2, 0]] - pieces, axis=2)
+        assert edge.max() <= longest
+        assert np.isclose(_areas(pieces).sum(), _areas(tri)[0], rtol=1e-9)
+        # corners in the triangle: solve p = a + u (b - a) + v (c - a) in least squares
+        a, b, c = tri[0]
+        basis = np.stack([b - a, c - a], axis=1)
+        uv, *_ = np.linalg.lstsq(basis, (pieces.reshape(-1, 3) - a).T, rcond=None)
+        assert np.all(uv >= -1e-9) and np.all(uv.sum(axis=0) <= 1 + 1e-9)
+        assert np.allclose(basis @ uv + a[:, None], pieces.reshape(-1, 3).T, atol=1e-12)
 
 
 def test_pack_obstacles_rounded_boxes_contain_their_obstacles(robot, tmp_path):
