@@ -78,3 +78,33 @@ def test_only_the_program_freezes_the_collector():
     assert (a, b) == (2, 2)  # no command: the help, exit code 2, both ways
     assert frozen_by_call == 0
     assert frozen_by_program > 10_000  # numpy, numba, coal, pinocchio and urrrt's objects
+
+
+def test_a_named_subcommand_imports_only_its_module():
+    """The parser of ``urrrt plan ...`` imports no other subcommand's module (the bench
+    families come with ``urrrt bench`` and ``generate``); the full parser does."""
+    one = _imported_after("from urrrt.cli.main import build_parser\n"
+                          "build_parser(['-v', 'plan', 'in.txt', '--out', 'o'])")
+    full = _imported_after("from urrrt.cli.main import build_parser\nbuild_parser()")
+    assert "urrrt.cli.plan" in one and "urrrt.cli.bench" not in one
+    assert "urrrt.bench.families" not in one
+    assert {"urrrt.cli.bench", "urrrt.bench.families"} <= full
+
+
+def test_a_subcommand_parses_and_helps_as_in_the_full_parser():
+    """Each subcommand's parser built alone gives the same help and parse as the parser
+    with every subcommand."""
+    from urrrt.cli.main import COMMANDS, build_parser
+
+    def sub_help(parser, name):
+        action = next(a for a in parser._actions if a.dest == "command")
+        return action.choices[name].format_help()
+
+    full = build_parser()
+    for module in COMMANDS:
+        name = module.replace("_", "-")
+        alone = build_parser(["-v", name])
+        assert sub_help(alone, name) == sub_help(full, name)
+        assert len(next(a for a in alone._actions if a.dest == "command").choices) == 1
+    argv = ["plan", "configs/legacy_input.txt", "--out", "o"]
+    assert vars(build_parser(argv).parse_args(argv)) == vars(full.parse_args(argv))

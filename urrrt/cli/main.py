@@ -18,13 +18,17 @@ from urrrt.errors import UrrrtError, printable
 COMMANDS = ("demo", "plan", "show", "convert", "bench", "generate", "batch", "verify_dh")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``urrrt`` parser with every subcommand, or, when ``argv`` names one of
+    :data:`COMMANDS` (its first word that is not an option), with that one alone: its
+    parse, help and errors are the same, and the other subcommands' modules (bench
+    families, DH tables, ...) are not imported for nothing."""
     parser = argparse.ArgumentParser(
         prog="urrrt", description="Collision-free motion planning for UR arms."
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
+    for name in _commands_of(argv):
         try:
             module = importlib.import_module(f"urrrt.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -33,6 +37,19 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         module.register(sub)
     return parser
+
+
+def _commands_of(argv: list[str] | None) -> tuple[str, ...]:
+    """The subcommands the parser of ``argv`` needs: the one argv names, else all (the
+    top-level options take no value, so the first word that is not one is the command;
+    the top-level help before it lists them all)."""
+    for arg in argv or ():
+        if arg in ("-h", "--help"):
+            break
+        if not arg.startswith("-"):  # a module's command is its name with dashes
+            named = [m for m in COMMANDS if m.replace("_", "-") == arg]
+            return tuple(named) or COMMANDS
+    return COMMANDS
 
 
 class _PrintableFormatter(logging.Formatter):
@@ -65,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = build_parser()
+    parser = build_parser(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     handler = logging.StreamHandler()
     handler.setFormatter(_PrintableFormatter("%(levelname)s %(name)s: %(message)s"))
