@@ -1,7 +1,8 @@
 """The ``urrrt`` command line.  Thin: it parses arguments and calls public functions.
 
-Each subcommand lives in its own ``urrrt/commands/<name>.py`` module exposing
-``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
+Each subcommand lives in its own ``urrrt/cli/<name>.py`` module exposing
+``register(subparsers)``, which adds its parser and sets ``func(args) -> int``; a
+command line that names a subcommand imports that module alone.
 """
 
 from __future__ import annotations
