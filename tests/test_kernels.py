@@ -54,19 +54,16 @@ def _hull_bound(model, ws, p):
 
 
 def test_hill_climbing_support_equals_brute_force(scene):
-    """On a convex polytope a vertex no neighbour improves on is the maximum, whether
-    the climb starts at any vertex or (warm -1) at the best seed."""
+    """On a convex polytope a vertex no neighbour improves on is the maximum."""
     hulls = scene.checker.model.hulls
     rng = np.random.default_rng(3)
     out = np.empty(3)
     R, t = np.eye(3), np.zeros(3)
     for g in range(len(hulls.geom_start)):
         verts = hulls.v[hulls.geom_start[g] : hulls.geom_start[g] + hulls.geom_count[g]]
-        assert np.all((hulls.seed[g] >= hulls.geom_start[g])
-                      & (hulls.seed[g] < hulls.geom_start[g] + hulls.geom_count[g]))
-        for k in range(400):
+        for _ in range(200):
             d = rng.normal(size=3)
-            warm = -1 if k % 2 else hulls.geom_start[g] + rng.integers(hulls.geom_count[g])
+            warm = hulls.geom_start[g] + rng.integers(hulls.geom_count[g])
             hull_support(R, t, hulls, g, d, out, warm)
             assert out @ d == pytest.approx(np.max(verts @ d), abs=1e-12)
 

@@ -57,7 +57,6 @@ from urrrt.collision.pieces import (
     concat_hulls,
     extreme_points,
     hull_graph,
-    hull_seeds,
     mesh_pieces,
 )
 from urrrt.errors import InvalidArgument, SceneError
@@ -663,8 +662,7 @@ def pack_hulls(scene, hulls: pin.GeometryModel | None = None) -> kn.HullPack:
             else:
                 points.append(extreme_points(_primitive_corners(geo)))
         graphs = [hull_graph(h) for h in points]
-    v, start, count, nb_ptr, nb_idx = concat_hulls(points, graphs)
-    return kn.HullPack(v, start, count, nb_ptr, nb_idx, hull_seeds(v, start, count))
+    return kn.HullPack(*concat_hulls(points, graphs))
 
 
 def pack_pieces(pieces: list[MeshPieces | None]) -> kn.PiecePack:
@@ -686,8 +684,7 @@ def pack_pieces(pieces: list[MeshPieces | None]) -> kn.PiecePack:
         center = np.ascontiguousarray(np.concatenate([mp.center for mp in parts]))
         radius = np.concatenate([mp.radius for mp in parts])
     return kn.PiecePack(v=v, geom_start=start, geom_count=count, nb_ptr=nb_ptr, nb_idx=nb_idx,
-                        seed=hull_seeds(v, start, count), center=center, radius=radius,
-                        piece_first=first, piece_count=counts)
+                        center=center, radius=radius, piece_first=first, piece_count=counts)
 
 
 def pack_surface(scene) -> kn.SurfacePack:

@@ -66,27 +66,6 @@ def concat_hulls(
     return np.ascontiguousarray(v), starts, counts, nb_ptr, nb_idx
 
 
-#: Directions whose support vertices seed the hill climbing: the 26 of a 3x3x3 grid.
-SEED_DIRECTIONS = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1)
-                            for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)], dtype=float)
-
-
-def hull_seeds(v: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """(n, 26) int64: per hull of a :func:`concat_hulls` table (vertices ``v`` (V, 3),
-    hull k at ``starts[k]``, ``counts[k]`` vertices), the index into ``v`` of its support
-    vertex in each of :data:`SEED_DIRECTIONS`.
-
-    The kernels' hill climbing starts from the seed best in the asked direction, a few
-    edges from the support vertex instead of about sqrt(V) (the FT-300's hull has 4,094
-    vertices); where it starts does not change what it finds.
-    """
-    seeds = np.zeros((len(starts), len(SEED_DIRECTIONS)), dtype=np.int64)
-    for k, (s0, n) in enumerate(zip(starts, counts, strict=True)):
-        if n > 0:
-            seeds[k] = s0 + np.argmax(v[s0:s0 + n] @ SEED_DIRECTIONS.T, axis=0)
-    return seeds
-
-
 def extreme_points(points: np.ndarray) -> np.ndarray:
     """The vertices (extreme points) of the convex hull of (n, 3) points."""
     from scipy.spatial import ConvexHull  # ~0.4 s to import: only when a checker is built

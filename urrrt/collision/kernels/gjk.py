@@ -22,27 +22,17 @@ def hull_support(R, t, hulls, g, d, out, warm):
     """Support point (world, into out (3,)) of geometry g's hull in direction d (3,), the
     hull placed at pose (R, t); returns its vertex index in ``hulls.v``.
 
-    Hill climbing on the hull's vertex graph from vertex ``warm`` (if ``warm`` is not one
-    of g's: from the best of its seeds, ``hulls.seed[g]``): on a convex polytope a vertex
-    no neighbour improves on is the global maximum (as in the simplex method), wherever
-    the climb starts.
+    Hill climbing on the hull's vertex graph from vertex ``warm`` (the start vertex if
+    ``warm`` is not one of g's): on a convex polytope a vertex no neighbour improves on
+    is the global maximum (as in the simplex method).
     """
     verts, nb_ptr, nb_idx = hulls.v, hulls.nb_ptr, hulls.nb_idx
     start, count = hulls.geom_start[g], hulls.geom_count[g]
     a0 = R[0, 0] * d[0] + R[1, 0] * d[1] + R[2, 0] * d[2]
     a1 = R[0, 1] * d[0] + R[1, 1] * d[1] + R[2, 1] * d[2]
     a2 = R[0, 2] * d[0] + R[1, 2] * d[1] + R[2, 2] * d[2]
-    if start <= warm < start + count:
-        ib = warm
-        best = a0 * verts[ib, 0] + a1 * verts[ib, 1] + a2 * verts[ib, 2]
-    else:
-        best = -1e300
-        ib = start
-        for s in hulls.seed[g]:
-            x = a0 * verts[s, 0] + a1 * verts[s, 1] + a2 * verts[s, 2]
-            if x > best:
-                best = x
-                ib = s
+    ib = warm if start <= warm < start + count else start
+    best = a0 * verts[ib, 0] + a1 * verts[ib, 1] + a2 * verts[ib, 2]
     moved = True
     while moved:
         moved = False
@@ -222,8 +212,8 @@ def gjk_core(self_pair, Ra, ta, Rb, tb, box_c, box_R, box_half, hulls, a, b, d0,
     rhs = np.empty(3)
     mu = np.empty(3)
     pt = np.empty(3)
-    ia = -1  # the first support of each hull starts from its best seed
-    ib = -1
+    ia = hulls.geom_start[a]
+    ib = hulls.geom_start[b] if self_pair else 0
     for _ in range(32):
         for r in range(3):
             d[r] = -v[r]

@@ -241,8 +241,6 @@ class HullPack(NamedTuple):
         geom_count: (G,) int64 number of its vertices.
         nb_ptr: (V + 1,) int64 CSR row pointers of the hull edges.
         nb_idx: (E,) int64 neighbour vertex of each edge (indices into ``v``).
-        seed: (G, 26) int64 support vertex of each hull in each of
-            :data:`urrrt.collision.pieces.SEED_DIRECTIONS` (where hill climbing starts).
     """
 
     v: np.ndarray
@@ -250,7 +248,6 @@ class HullPack(NamedTuple):
     geom_count: np.ndarray
     nb_ptr: np.ndarray
     nb_idx: np.ndarray
-    seed: np.ndarray
 
 
 class SurfacePack(NamedTuple):
@@ -312,7 +309,7 @@ class PiecePack(NamedTuple):
     """Convex pieces of the robot meshes (:mod:`urrrt.collision.pieces`): the pieces of
     a mesh together contain all its triangles.
 
-    The first six fields are named as in :class:`HullPack`, with pieces in place of
+    The first five fields are named as in :class:`HullPack`, with pieces in place of
     geometries, so that the hull support function and GJK read both.
 
     Attributes:
@@ -321,7 +318,6 @@ class PiecePack(NamedTuple):
         geom_count: (Q,) int64 number of its vertices.
         nb_ptr: (V + 1,) int64 CSR row pointers of the pieces' hull edges.
         nb_idx: (E,) int64 neighbour vertex of each edge (indices into ``v``).
-        seed: (Q, 26) int64 support vertex of each piece in each seed direction.
         center: (Q, 3) m, centre of each piece's enclosing sphere in its geometry's frame.
         radius: (Q,) m, its radius.
         piece_first: (G,) int64 first piece of each robot geometry.
@@ -333,7 +329,6 @@ class PiecePack(NamedTuple):
     geom_count: np.ndarray
     nb_ptr: np.ndarray
     nb_idx: np.ndarray
-    seed: np.ndarray
     center: np.ndarray
     radius: np.ndarray
     piece_first: np.ndarray
