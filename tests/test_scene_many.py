@@ -19,6 +19,7 @@ from urrrt.collision.checker import (
     pack_hulls,
     robot_geometry_packs,
 )
+from urrrt.collision.kernels.layout import TIER_GROUP_BOX
 from urrrt.collision.pieces import MeshPieces
 from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box, Floor, Sphere
@@ -121,6 +122,29 @@ def test_a_group_bound_never_exceeds_a_members_exact_distance(robot, many):
             assert lb[p] <= exact - 0.01 + 1e-9
             n_near += exact < 0.1
     assert n_near > 0
+
+
+def test_a_group_box_bound_never_exceeds_a_members_exact_distance(robot, many):
+    # the lazy tier: a near group is first bounded by its box alone (TIER_GROUP_BOX)
+    checker = many.checker
+    truth = build_truth(robot, many.obstacles, 0.01)
+    pairs, obstacles, ws = checker.model.pairs, checker.model.obstacles, checker._work
+    box_names = [o.name for o in many.obstacles if not isinstance(o, Floor)]
+    rng = np.random.default_rng(4)
+    n_box_tier = 0
+    for _ in range(25):
+        q = rng.uniform(robot.q_lower, robot.q_upper)
+        kn.check_config(q, checker.kernel_args, False)
+        dist = truth.distances(q)
+        for p in np.flatnonzero(ws.tier[0] == TIER_GROUP_BOX):
+            assert pairs.kind[p] == kn.PAIR_GROUP
+            link = truth.gm.geometryObjects[int(pairs.a[p])].name
+            first = obstacles.member_start[pairs.b[p]]
+            members = obstacles.members[first:first + obstacles.member_count[pairs.b[p]]]
+            exact = min(dist[(link, box_names[m])] for m in members)
+            assert ws.lb[0, p] <= exact - 0.01 + 1e-9
+            n_box_tier += 1
+    assert n_box_tier > 0
 
 
 def test_the_broad_phase_certifies_only_free_segments(robot, many):

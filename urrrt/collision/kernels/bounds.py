@@ -21,12 +21,21 @@ import numpy as np
 from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, min_proj, to_world
 from urrrt.collision.kernels.gjk import GJK_TOL, gjk_lower_bound
 from urrrt.collision.kernels.groups import (
+    group_box_bound,
     group_hull_bound,
-    group_sphere_bound,
+    group_members_sphere_bound,
     group_vertex_inside,
     surface_inside,
 )
-from urrrt.collision.kernels.layout import JIT_INLINE, PAIR_BOX, PAIR_GROUP, PAIR_PLANE, PAIR_SELF
+from urrrt.collision.kernels.layout import (
+    JIT_INLINE,
+    PAIR_BOX,
+    PAIR_GROUP,
+    PAIR_PLANE,
+    PAIR_SELF,
+    TIER_GROUP_BOX,
+    TIER_SPHERES,
+)
 
 #: Above this outer-sphere clearance (m) the outer sphere's bound is kept as it is.
 COARSE_CLEARANCE = 0.25
@@ -36,10 +45,16 @@ COARSE_CLEARANCE = 0.25
 def sphere_bounds(i, model, ws):
     """Sphere lower bounds ws.lb[i] (P,) m of (distance - padding) at node i, whose
     geometry poses are set; also the world sphere centres ws.sphere_w[i] and the
-    minimising spheres ws.arg_s[i], ws.arg_u[i] (-1 but for self pairs)."""
+    minimising spheres ws.arg_s[i], ws.arg_u[i] (-1 but for self pairs).
+
+    A PAIR_GROUP pair whose group box is within ``COARSE_CLEARANCE`` of the outer sphere
+    gets only that box's bound here and ws.tier[i, p] = TIER_GROUP_BOX: its members are
+    bounded when the bound is needed (:func:`group_members`); every other pair gets
+    TIER_SPHERES.
+    """
     robot, obstacles, pairs = model.robot, model.obstacles, model.pairs
     gR, gt = ws.geom_R[i], ws.geom_t[i]
-    cw, lb, arg_s, arg_u = ws.sphere_w[i], ws.lb[i], ws.arg_s[i], ws.arg_u[i]
+    cw, lb, arg_s, arg_u, tier = ws.sphere_w[i], ws.lb[i], ws.arg_s[i], ws.arg_u[i], ws.tier[i]
     s_geom, s_c, s_r = robot.sphere_geom, robot.sphere_c, robot.sphere_r
     g_start, g_count = robot.sphere_start, robot.sphere_count
     g_outer, g_outer_r = robot.outer, robot.outer_r
@@ -64,6 +79,7 @@ def sphere_bounds(i, model, ws):
         best = 1e300
         bs = g_start[a]
         bu = -1
+        tier[p] = TIER_SPHERES
         if kind == PAIR_BOX:
             rb = o_round[b]
             coarse = box_sdist(cw[g_outer[a]], o_c[b], o_R[b], o_half[b]) - g_outer_r[a] - rb
@@ -82,8 +98,11 @@ def sphere_bounds(i, model, ws):
                 if d < best:
                     best = d
                     bs = s
-        elif kind == PAIR_GROUP:
-            best, bs = group_sphere_bound(cw, a, b, robot, obstacles, COARSE_CLEARANCE)
+        elif kind == PAIR_GROUP:  # the members only when needed: group_members
+            best = group_box_bound(cw, a, b, robot, obstacles)
+            bs = g_outer[a]
+            if best <= COARSE_CLEARANCE:
+                tier[p] = TIER_GROUP_BOX
         else:  # PAIR_SELF
             oa = g_outer[a]
             ob = g_outer[b]
@@ -109,6 +128,26 @@ def sphere_bounds(i, model, ws):
         lb[p] = best - pairs.padding[p]
         arg_s[p] = bs
         arg_u[p] = bu
+
+
+@numba.njit(**JIT_INLINE)
+def group_members(i, p, model, ws):
+    """Bound the members of PAIR_GROUP pair p at node i if only its group box is bounded
+    (ws.tier[i, p] == TIER_GROUP_BOX): ws.lb[i, p] becomes the larger of its bound and
+    the members' sphere bound, ws.tier[i, p] TIER_SPHERES.  Returns ws.lb[i, p], m.
+
+    Callers test ws.tier first: even inlined, a call that has nothing to do cost 1.3 us
+    (measured, a loop over the pairs: 164 us for 122 pairs against 0.06 us without it).
+    """
+    if ws.tier[i, p] == TIER_GROUP_BOX:
+        d, s = group_members_sphere_bound(ws.sphere_w[i], model.pairs.a[p], model.pairs.b[p],
+                                          model.robot, model.obstacles, COARSE_CLEARANCE)
+        d -= model.pairs.padding[p]
+        if d > ws.lb[i, p]:
+            ws.lb[i, p] = d
+            ws.arg_s[i, p] = s
+        ws.tier[i, p] = TIER_SPHERES
+    return ws.lb[i, p]
 
 
 @numba.njit(**JIT_INLINE)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.bounds import plane_bound, sphere_bounds, vertex_inside
+from urrrt.collision.kernels.bounds import group_members, plane_bound, sphere_bounds, vertex_inside
 from urrrt.collision.kernels.bvh import has_mesh_bound, pair_mesh_bound
 from urrrt.collision.kernels.geometry import geom_poses
 from urrrt.collision.kernels.layout import (
@@ -55,6 +55,7 @@ from urrrt.collision.kernels.layout import (
     STAT_PIECE_CLEARED,
     STAT_SEGMENTS,
     STAT_UNDECIDED_BOX,
+    TIER_GROUP_BOX,
     TIER_HIT,
     TIER_HULL,
     TIER_MESH,
@@ -116,12 +117,13 @@ def eval_node(i, model, ws):
             refined[i, p] = True
             continue
         refined[i, p] = False
-        ws.tier[i, p] = TIER_SPHERES
         if ws.inherit[i, p] > lb[i, p]:  # the bound the segment's ends hand down
             if lb[i, p] <= 0.0 < ws.inherit[i, p]:
                 stats[STAT_INHERITED] += 1
             lb[i, p] = ws.inherit[i, p]
         if lb[i, p] > 0.0:
+            continue
+        if ws.tier[i, p] == TIER_GROUP_BOX and group_members(i, p, model, ws) > 0.0:
             continue
         d = refine(i, p, model, ws, EVAL_TARGET)
         kind = pairs.kind[p]
@@ -157,6 +159,8 @@ def refine(i, p, model, ws, target):
     """
     lb, refined, tier, stats = ws.lb, ws.refined, ws.tier, ws.stats
     if refined[i, p] or lb[i, p] >= target:
+        return lb[i, p]
+    if tier[i, p] == TIER_GROUP_BOX and group_members(i, p, model, ws) >= target:
         return lb[i, p]
     if tier[i, p] == TIER_SPHERES:
         stats[STAT_HULL_BOUNDS] += 1
@@ -327,6 +331,15 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
             gap = reach - lb[i, p] - lb[j, p]
             if gap < 0.0:
                 continue
+            if ws.tier[i, p] == TIER_GROUP_BOX or ws.tier[j, p] == TIER_GROUP_BOX:
+                # the group boxes alone do not certify: bound the members
+                if ws.tier[i, p] == TIER_GROUP_BOX:
+                    group_members(i, p, model, ws)
+                if ws.tier[j, p] == TIER_GROUP_BOX:
+                    group_members(j, p, model, ws)
+                gap = reach - lb[i, p] - lb[j, p]
+                if gap < 0.0:
+                    continue
             if gap < refine_gap:
                 need = reach + 1e-9
                 refine(i, p, model, ws, need - lb[j, p])
@@ -395,4 +408,7 @@ def sphere_bounds_at(q, args):
     model, ws = unpack_args(args)
     ws.q[0] = q
     bound_node(0, model, ws)
+    for p in range(ws.lb.shape[1]):
+        if ws.tier[0, p] == TIER_GROUP_BOX:
+            group_members(0, p, model, ws)
     return ws.lb[0].copy()

@@ -8,8 +8,9 @@ with the members.  The bound of a group pair is the **minimum of its members' bo
 so it is never larger than any member's exact distance minus padding, and the
 certification rule ``lb(q_a) + lb(q_b) > reach`` on it implies the rule for every
 member (they share the geometry's weight row).  A far group costs one box distance; a
-near one visits its members, skipping those whose outer-sphere bound cannot lower the
-minimum.
+near one is bounded by its box until that is not enough
+(:func:`urrrt.collision.kernels.bounds.group_members`), then visits its members,
+skipping those whose outer-sphere bound cannot lower the minimum.
 
 Node i of the workspace must have its geometry poses and world sphere centres set.
 Lengths are m.
@@ -54,15 +55,20 @@ def member_sphere_bound(cw, a, m, robot, obstacles, coarse_clearance, below):
 
 
 @numba.njit(**JIT_INLINE)
-def group_sphere_bound(cw, a, b, robot, obstacles, coarse_clearance):
-    """Sphere lower bound (m, padding not subtracted) of the distance from robot geometry
-    a to every member of group b; returns (bound, sphere that gave it)."""
+def group_box_bound(cw, a, b, robot, obstacles):
+    """Lower bound (m, padding not subtracted) of the distance from robot geometry a to
+    every member of group b: its outer sphere against the group's box."""
     gb = obstacles.group_box[b]
+    coarse = box_sdist(cw[robot.outer[a]], obstacles.box_c[gb], obstacles.box_R[gb],
+                       obstacles.box_half[gb])
+    return coarse - robot.outer_r[a]
+
+
+@numba.njit(**JIT_INLINE)
+def group_members_sphere_bound(cw, a, b, robot, obstacles, coarse_clearance):
+    """The minimum of the sphere bounds (m, padding not subtracted) of robot geometry a
+    against each member of group b; returns (bound, sphere that gave it)."""
     o = robot.outer[a]
-    coarse = box_sdist(cw[o], obstacles.box_c[gb], obstacles.box_R[gb], obstacles.box_half[gb])
-    coarse -= robot.outer_r[a]
-    if coarse > coarse_clearance:
-        return coarse, o
     best = 1e300
     bs = o
     first = obstacles.member_start[b]

@@ -122,6 +122,9 @@ STAT_PIECE_CLEARED = 15
 N_STATS = 16
 
 # ---------------------------------------- values of Workspace.tier (int64)
+#: A PAIR_GROUP pair of which only the group's box is bounded (its members are not yet
+#: visited: :func:`urrrt.collision.kernels.certify.group_members`).
+TIER_GROUP_BOX = -1
 #: Only the sphere bound (and possibly an unconverged hull bound) is known.
 TIER_SPHERES = 0
 #: The hull bound converged short of what was asked.
