@@ -72,19 +72,15 @@ from urrrt.timing.verify import (
 log = logging.getLogger(__name__)
 
 METHODS = ("auto", "linear-blend", "spline")
-#: Largest turn (rad) of an arc between two toppra gridpoints.
-ARC_GRID_DPHI = 0.1
-#: toppra solves with limits scaled by (1 - LIMIT_MARGIN): between its gridpoints the
-#: curvature term of an arc may exceed the gridpoint value by ~dphi^2 / 8 (1.25e-3 at
-#: :data:`ARC_GRID_DPHI`); the samples are verified against the limits themselves.
-LIMIT_MARGIN = 2e-3
+#: toppra solves with limits scaled by (1 - LIMIT_MARGIN): between its gridpoints
+#: the curvature term of an arc may exceed the gridpoint value by ~dphi^2 / 8.
+LIMIT_MARGIN = 1e-3
 _MAX_REPAIRS = 12
 _SHRINK = 0.3
-#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing (0.2 rad
-#: at the usual 0.02).  On the public set's paths this and :data:`ARC_GRID_DPHI` take
-#: 35 % fewer gridpoints than 5 and 0.05 (104 a path, was 160), and toppra's time with
-#: them, for durations 0.2 % longer in total.
-LINE_GRID_FACTOR = 10.0
+#: Gridpoint spacing on the lines of a BlendedPath, in units of the arc spacing (0.1 rad
+#: at the usual 0.02: on the public set's paths 30 % fewer gridpoints than at 2.5, and
+#: toppra's time with them, for durations 0.03 % longer on average, 0.11 % at most).
+LINE_GRID_FACTOR = 5.0
 #: Gridpoints at the arc spacing next to each end of a BlendedPath.
 END_GRID_STEPS = 10
 #: Most toppra gridpoints of one curve (toppra needs about 1.4 kB and 70 us a gridpoint;
@@ -486,7 +482,7 @@ def _checked_spline(waypoints: np.ndarray, chords: _Chords | None, clock: _Clock
 def _gridpoints(curve) -> np.ndarray:
     s_end = float(curve.path_interval[1])
     ds = min(0.02, s_end / 100.0)
-    # Lines and knot intervals take <= s_end / ds + 2 points each; an arc <= pi / ARC_GRID_DPHI + 3.
+    # Lines and knot intervals take <= s_end / ds + 2 points each; an arc <= pi / dphi + 3.
     n_parts = len(curve.s_breaks) if isinstance(curve, BlendedPath) else len(curve.ss_waypoints)
     bound = s_end / ds + 66 * n_parts
     if bound > MAX_GRIDPOINTS:
@@ -504,8 +500,7 @@ def _gridpoints(curve) -> np.ndarray:
         # ends, where the piece starts and stops at rest, the grid stays at ds: the
         # accelerating stretch can be shorter than a coarse interval at low scales.
         ends = np.arange(0.0, min(END_GRID_STEPS * ds, 0.5 * s_end), ds)
-        grid = np.unique(np.concatenate([curve.gridpoints(ds, ARC_GRID_DPHI,
-                                                         line_ds=LINE_GRID_FACTOR * ds),
+        grid = np.unique(np.concatenate([curve.gridpoints(ds, line_ds=LINE_GRID_FACTOR * ds),
                                          ends, s_end - ends]))
         return grid[np.concatenate([[True], np.diff(grid) > 1e-9])]
     knots = curve.ss_waypoints
