@@ -148,12 +148,13 @@ class MotionChecker:
         self.reset_stats()
 
     def _load_kernels(self) -> None:
-        """Load (or compile, on the very first run: about 30 s, then cached on disk) the
-        kernels now, so that no query pays for it."""
+        """Load (or compile, on the very first run: minutes of CPU, then cached on disk)
+        the kernels now, so that no query pays for it."""
         if not (kn.is_cached(kn.certify_motion) and kn.is_cached(kn.check_config)):
             log.warning(
                 "loading the collision kernels; on the first run after installing or "
-                "updating urrrt numba compiles them (about 30 s), later runs reuse the cache"
+                "updating urrrt numba compiles them (3-7 minutes of CPU on a 2-core "
+                "machine, measured), later runs reuse the cache"
             )
         q_mid = 0.5 * (self.model.robot.q_lo + self.model.robot.q_hi)
         kn.check_config(q_mid, self._args, False)
