@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import urrrt
+from urrrt.cli.main import YOUNG_GC_THRESHOLD
 
 HEAVY = ("matplotlib", "toppra", "meshcat", "scipy.optimize", "scipy.spatial",
          "scipy.interpolate")
@@ -61,22 +62,27 @@ def test_loading_and_checking_an_in_reach_config_imports_no_heavy_module():
 
 def test_only_the_program_freezes_the_collector():
     """main() run as the program (no argv) takes the objects alive out of the cyclic
-    collector's view (gc.freeze); main(argv) called from Python leaves the collector alone."""
+    collector's view (gc.freeze) and collects its youngest generation less often;
+    main(argv) called from Python leaves the collector alone."""
     root = str(Path(urrrt.__file__).resolve().parents[1])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
     code = ("import contextlib, gc, io, sys\n"
             "from urrrt.cli.main import main\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    before = gc.get_threshold()\n"
             "    a = main([])\n"
-            "    frozen_by_call = gc.get_freeze_count()\n"
+            "    frozen_by_call, by_call = gc.get_freeze_count(), gc.get_threshold()\n"
             "    sys.argv = ['urrrt']\n"
             "    b = main()\n"
-            "print(a, b, frozen_by_call, gc.get_freeze_count())")
+            "print(before == by_call, gc.get_threshold()[0], a, b, frozen_by_call,\n"
+            "      gc.get_freeze_count())")
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True, timeout=300, cwd=root, env=env).stdout.split()
-    a, b, frozen_by_call, frozen_by_program = map(int, out[-4:])
+    same_threshold, young, a, b, frozen_by_call, frozen_by_program = out[-6:]
+    a, b, frozen_by_call, frozen_by_program = map(int, (a, b, frozen_by_call, frozen_by_program))
     assert (a, b) == (2, 2)  # no command: the help, exit code 2, both ways
-    assert frozen_by_call == 0
+    assert frozen_by_call == 0 and same_threshold == "True"
+    assert int(young) == YOUNG_GC_THRESHOLD
     assert frozen_by_program > 10_000  # numpy, numba, coal, pinocchio and urrrt's objects
 
 

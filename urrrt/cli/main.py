@@ -15,6 +15,10 @@ import sys
 
 from urrrt.errors import UrrrtError, printable
 
+#: Net new objects between young collections when run as the program (Python's default
+#: 700); see :func:`main`.
+YOUNG_GC_THRESHOLD = 2000
+
 #: Subcommand modules under urrrt.cli, in help order.
 COMMANDS = ("demo", "plan", "show", "convert", "bench", "generate", "batch", "verify_dh")
 
@@ -69,13 +73,19 @@ def main(argv: list[str] | None = None) -> int:
     it does: they are taken out of the cyclic collector's view (``gc.freeze``) at the
     start and again at the end, so that the full collections during the command and those
     of the interpreter's exit do not traverse them all again (about 0.6 s of the 3.3 s of
-    CPU of ``urrrt plan`` on the legacy demo; docs/bench-results.md).  Objects freed by
-    reference count are freed as before.  Called with ``argv`` (from Python: tests, other
-    programs), the collector is left as it is.
+    CPU of ``urrrt plan`` on the legacy demo; docs/bench-results.md).  The youngest
+    generation is then collected every :data:`YOUNG_GC_THRESHOLD` net new objects instead
+    of 700: the modules the command imports on its way (scipy, matplotlib, toppra,
+    meshcat) are hundreds of thousands of long-lived objects that each young collection
+    and the full collections after it traversed again (the collector's CPU in the legacy
+    demo about 0.27 -> 0.19 s; docs/bench-results.md).  Objects freed by reference count
+    are freed as before, and cycles are still collected, somewhat later.  Called with
+    ``argv`` (from Python: tests, other programs), the collector is left as it is.
     """
     if argv is not None:
         return _main(argv)
     gc.freeze()
+    gc.set_threshold(YOUNG_GC_THRESHOLD, *gc.get_threshold()[1:])
     try:
         return _main(argv)
     finally:
