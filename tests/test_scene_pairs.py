@@ -125,3 +125,62 @@ def test_checker_stays_sound_on_a_dense_box_cell(robot, cell):
         if n_free == 12:
             break
     assert n_free >= 4
+
+
+def test_a_floor_pair_is_bounded_by_its_plane_below_the_exact_distance(robot, cell):
+    """A half-space's box is infinite, so a robot-floor pair is bounded by the distance of
+    the robot geometry's box to the floor plane: never above the truth's exact distance,
+    and a real bound (above zero) for the links clear of the floor; near() keeps every
+    floor pair within the margin."""
+    scene, truth = cell
+    names = [o.name for o in truth.gm.geometryObjects]
+    table = scene.pair_table
+    floor = scene.obstacle_names.index("floor")
+    ks = table.n_self + np.flatnonzero(table.obstacle == floor)
+    queries = scene.queries()
+    n_real = 0
+    for q in _configs(robot, 40, 6):
+        queries.place(q)
+        lb = queries.lower_bounds(ks)
+        d = truth.distances(q)
+        near = set(queries.near(0.05).tolist())
+        for k, bound in zip(ks.tolist(), lb.tolist(), strict=True):
+            link = names[int(table.link[k - table.n_self])]
+            exact = d[(link, "floor")]
+            assert bound <= exact + 1e-12, (link, bound, exact)
+            n_real += bound > 0.0
+            if exact <= 0.05:
+                assert k in near, (link, exact)
+    assert n_real >= 40, n_real
+
+
+def test_a_clearance_cutoff_keeps_the_exact_minimum_below_it(robot):
+    """min_clearance with a cutoff returns the truth's exact minimum over the
+    configurations when that is below the cutoff, and otherwise a figure and a proven
+    bound at or above the cutoff (the bound never above the truth)."""
+    from urrrt.timing.verify import min_clearance
+
+    obstacles = tuple(_boxes(12, 7)) + (Floor("floor", -0.05),)
+    scene = Scene(robot, obstacles, padding=0.01)
+    truth = build_truth(robot, obstacles, 0.0)
+    names = [o.name for o in truth.gm.geometryObjects]
+    rng = np.random.default_rng(8)
+    below = above = 0
+    for _ in range(12):
+        q0 = rng.uniform(robot.q_lower, robot.q_upper)
+        qs = q0 + np.cumsum(rng.normal(0.0, 0.01, (10, 6)), axis=0)
+        expected = min(v for q in qs for (a, b), v in truth.distances(q).items()
+                       if names.index(b) >= truth.n_robot
+                       and truth.gm.geometryObjects[names.index(a)].parentJoint != 0)
+        if expected < 0.0:
+            continue
+        for cutoff in (0.5 * expected, 2.0 * expected + 0.01):
+            fig = min_clearance(scene, qs, max_queries=None, cutoff=cutoff)
+            assert fig.lower_bound <= expected + 1e-9
+            if expected < cutoff:
+                below += 1
+                assert fig.distance == pytest.approx(expected, abs=1e-9)
+            else:
+                above += 1
+                assert fig.distance >= expected - 1e-9 and fig.lower_bound >= cutoff
+    assert below >= 3 and above >= 3, (below, above)

@@ -224,6 +224,16 @@ class PairQueries:
         self._h_local = np.array([h for _, h in boxes]).reshape(-1, 3)
         self._tf: list[coal.Transform3s | None] = [None] * len(self._geoms)
         self._box: tuple[np.ndarray, np.ndarray] | None = None
+        # The half-space obstacles (a floor) as world planes n . x <= d: their boxes are
+        # infinite, so a robot box is bounded against the plane instead.
+        self._halfspace = np.array([isinstance(o.geometry, coal.Halfspace)
+                                    for o in obstacles.objects], dtype=bool)
+        self._plane_n = np.zeros((len(obstacles.objects), 3))
+        self._plane_d = np.zeros(len(obstacles.objects))
+        for i in np.flatnonzero(self._halfspace).tolist():
+            geom, T = obstacles.objects[i].geometry, obstacles.poses[i]
+            self._plane_n[i] = T[:3, :3] @ np.asarray(geom.n, dtype=float)
+            self._plane_d[i] = float(geom.d) + float(self._plane_n[i] @ T[:3, 3])
 
     # ------------------------------------------------------------ placing
     def place(self, q: np.ndarray) -> None:
@@ -255,29 +265,45 @@ class PairQueries:
             self._box = (c - h - AABB_SLACK, c + h + AABB_SLACK)
         return self._box
 
+    def _plane_gaps(self, g: np.ndarray, o: np.ndarray) -> np.ndarray:
+        """(len(g),) m: the smallest signed distance of robot geometry g's placed box to
+        the plane of half-space obstacle o (a lower bound of the geometry's; nan for an
+        unbounded box)."""
+        lo, hi = self._robot_boxes()
+        n = self._plane_n[o]
+        with np.errstate(invalid="ignore"):
+            low = (np.einsum("ij,ij->i", n, 0.5 * (lo[g] + hi[g]))
+                   - np.einsum("ij,ij->i", np.abs(n), 0.5 * (hi[g] - lo[g])))
+        return low - self._plane_d[o] - AABB_SLACK
+
     # ------------------------------------------------------------ pairs
     def near(self, margin: float, links: Sequence[int] | None = None) -> np.ndarray:
         """Obstacle pairs (sorted int64 pair indices) whose boxes are within ``margin`` m
-        at the placed q, of robot geometries ``links`` (default: all); the others are
-        farther apart than ``margin``."""
+        at the placed q (for a half-space: the box within ``margin`` of its plane), of
+        robot geometries ``links`` (default: all); the others are farther apart than
+        ``margin``."""
         table, obs = self.table, self.obstacles
         if len(table.link) == 0:
             return np.zeros(0, dtype=np.int64)
         lo, hi = self._robot_boxes()
+        planes = np.flatnonzero(self._halfspace)
         out = []
         for g in range(table.n_robot) if links is None else links:
             row = table.index[g]
             if not np.any(row >= 0):
                 continue
             hit = np.all((obs.lo <= hi[g] + margin) & (obs.hi >= lo[g] - margin), axis=1)
+            if len(planes):
+                gap = self._plane_gaps(np.full(len(planes), g), planes)
+                hit[planes] = ~(gap > margin)  # an unbounded box (nan) stays near
             ks = row[hit]
             out.append(ks[ks >= 0])
         return np.sort(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
 
     def lower_bounds(self, ks: np.ndarray) -> np.ndarray:
         """(len(ks),) m: a lower bound of the distance of each obstacle pair at the placed
-        q, the distance of their boxes (-inf where the boxes meet: coal may report a
-        negative distance inside)."""
+        q, the distance of their boxes, or for a half-space of the robot box to its plane
+        (-inf where they meet: coal may report a negative distance inside)."""
         table, obs = self.table, self.obstacles
         lo, hi = self._robot_boxes()
         i = ks - table.n_self
@@ -285,6 +311,9 @@ class PairQueries:
         with np.errstate(invalid="ignore"):
             gap = np.maximum(np.maximum(obs.lo[o] - hi[g], lo[g] - obs.hi[o]), 0.0)
         d = np.linalg.norm(np.nan_to_num(gap, nan=0.0), axis=1)
+        hs = self._halfspace[o]
+        if np.any(hs):
+            d[hs] = np.nan_to_num(self._plane_gaps(g[hs], o[hs]), nan=0.0)
         return np.where(d > 0.0, d, -np.inf)
 
     def collide(self, k: int) -> bool:

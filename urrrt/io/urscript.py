@@ -122,8 +122,9 @@ def blend_radii(robot: Robot, targets: np.ndarray, max_blend_m: float,
         near = [q for states in iter_dense(targets[i - 1:i + 2], BLEND_SAMPLE_STEP)
                 for q in states if np.linalg.norm(robot.fk(q)[:3, 3] - p[i]) <= r[i]]
         if near:
-            # exact: the search skips only the states whose lower bound exceeds its result
-            c = min_clearance(scene, np.array(near), max_queries=None).distance
+            # exact below r[i]: the search skips only the entries whose lower bound
+            # exceeds its result or r[i] (a clearance >= r[i] leaves r[i] as it is)
+            c = min_clearance(scene, np.array(near), max_queries=None, cutoff=r[i]).distance
             r[i] = max(0.0, min(r[i], c))
     return r
 

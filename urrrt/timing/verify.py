@@ -476,7 +476,8 @@ class ClearanceFigure:
 
 def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
                   max_queries: int | None = MAX_CLEARANCE_QUERIES,
-                  chords: ChordChecker | None = None) -> ClearanceFigure:
+                  chords: ChordChecker | None = None,
+                  cutoff: float = math.inf) -> ClearanceFigure:
     """Exact smallest distance of the moving links and tool to the obstacles over the
     configurations q, unpadded, computed where the checker's sphere lower bounds leave it
     in question (see :func:`trajectory_clearance`).
@@ -485,8 +486,17 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
         scene: the scene (its padding is ignored).  q: (M, 6) rad, M >= 1.
         deadline: ``time.perf_counter()`` value after which the search stops.
         max_queries: most exact pair distances (None: as many as it takes, so that
-            ``distance`` is the exact minimum).
+            ``distance`` is the exact minimum, or with a ``cutoff`` the exact minimum
+            when that is below the cutoff).
         chords: ``scene.unpadded()``'s chord checker, to reuse.
+        cutoff: m; only a minimum below it is sought (a blend radius is capped by the
+            clearance only where that is smaller).  When the minimum is at least
+            ``cutoff``, ``distance`` is the smallest exact distance computed (inf if
+            none was) and ``lower_bound`` a proven bound >= ``cutoff``.  With a finite
+            cutoff each pair is also bounded by its boxes at every configuration
+            (:meth:`PairQueries.lower_bounds`: one robot placement per configuration,
+            for a few dozen configurations rather than a trajectory's samples), which
+            leaves out the pairs a loose sphere bound keeps (a link above the floor).
     """
     bare = scene.unpadded()
     chords = ChordChecker(bare, scene.checker) if chords is None else chords
@@ -497,6 +507,12 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
     bound_of = chords.base.kernel_pair[pairs]  # a group's bound bounds each member
     lb = np.array([chords.sphere_bounds(qk)[bound_of] for qk in q])  # (M, P') m, padding 0
     exact = bare.queries()
+    if math.isfinite(cutoff):
+        for k, qk in enumerate(q):
+            exact.place(qk)
+            np.maximum(lb[k], exact.lower_bounds(pairs), out=lb[k])  # both bound it
+        if lb.min() >= cutoff:
+            return ClearanceFigure(math.inf, 0, "", "", float(lb.min()), 0)
     # Only entries whose bound is below the exact distance of the lowest-bound entry can
     # hold the minimum: sort those (with that entry first) rather than all M x P'.
     flat_lb = lb.ravel()
@@ -504,15 +520,15 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
     k0, i0 = divmod(first, len(pairs))
     exact.place(q[k0])
     d0 = exact.distance(int(pairs[i0]))
-    cand = np.flatnonzero(flat_lb < d0)
+    cand = np.flatnonzero(flat_lb < min(d0, cutoff))
     cand = np.concatenate([[first], cand[cand != first]])
     order = cand[np.argsort(flat_lb[cand], kind="stable")]
     best, best_at, best_pair, placed = math.inf, 0, -1, k0
     lower, queries = math.inf, 0
     for flat in order:
         k, i = divmod(int(flat), len(pairs))
-        if lb[k, i] >= best:
-            lower = best
+        if lb[k, i] >= min(best, cutoff):  # no entry left can be nearer (or below cutoff)
+            lower = min(best, float(lb[k, i]))
             break
         if (max_queries is not None and queries >= max_queries) or time.perf_counter() > deadline:
             lower = float(lb[k, i])
@@ -524,8 +540,8 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
         queries += 1
         if d < best:
             best, best_at, best_pair = d, k, int(pairs[i])
-    else:
-        lower = best
+    else:  # the entries left out have bounds >= min(best, cutoff)
+        lower = min(best, cutoff)
     names = bare.pair_names(best_pair) if best_pair >= 0 else None
     return ClearanceFigure(best, best_at, "" if names is None else names.first,
                            "" if names is None else names.second, min(lower, best), queries)
