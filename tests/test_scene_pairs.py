@@ -128,10 +128,11 @@ def test_checker_stays_sound_on_a_dense_box_cell(robot, cell):
 
 
 def test_a_floor_pair_is_bounded_by_its_plane_below_the_exact_distance(robot, cell):
-    """A half-space's box is infinite, so a robot-floor pair is bounded by the distance of
-    the robot geometry's box to the floor plane: never above the truth's exact distance,
-    and a real bound (above zero) for the links clear of the floor; near() keeps every
-    floor pair within the margin."""
+    """A half-space's box is infinite, so a robot-floor pair is bounded by the smallest
+    signed distance of the geometry's vertices to the floor plane (a mesh is nearest to a
+    plane at a vertex), or of its box: never above the truth's exact distance, within a
+    micrometre of it for a mesh clear of the floor; near() keeps every floor pair within
+    the margin."""
     scene, truth = cell
     names = [o.name for o in truth.gm.geometryObjects]
     table = scene.pair_table
@@ -148,6 +149,8 @@ def test_a_floor_pair_is_bounded_by_its_plane_below_the_exact_distance(robot, ce
             link = names[int(table.link[k - table.n_self])]
             exact = d[(link, "floor")]
             assert bound <= exact + 1e-12, (link, bound, exact)
+            if exact > 0.0 and not link.startswith("ee_link"):  # the meshes
+                assert bound >= exact - 1e-5, (link, bound, exact)
             n_real += bound > 0.0
             if exact <= 0.05:
                 assert k in near, (link, exact)

@@ -234,6 +234,11 @@ class PairQueries:
             geom, T = obstacles.objects[i].geometry, obstacles.poses[i]
             self._plane_n[i] = T[:3, :3] @ np.asarray(geom.n, dtype=float)
             self._plane_d[i] = float(geom.d) + float(self._plane_n[i] @ T[:3, 3])
+        # (V, 3) vertices of each mesh or convex robot geometry in its frame (None for a
+        # primitive): a mesh is nearest to a plane at one of its vertices.
+        self._vertices = [np.asarray(g.vertices(), dtype=float) if isinstance(g, coal.BVHModelBase)
+                          else np.asarray(g.points(), dtype=float)
+                          if isinstance(g, coal.ConvexBase) else None for g in self._geoms]
 
     # ------------------------------------------------------------ placing
     def place(self, q: np.ndarray) -> None:
@@ -302,8 +307,10 @@ class PairQueries:
 
     def lower_bounds(self, ks: np.ndarray) -> np.ndarray:
         """(len(ks),) m: a lower bound of the distance of each obstacle pair at the placed
-        q, the distance of their boxes, or for a half-space of the robot box to its plane
-        (-inf where they meet: coal may report a negative distance inside)."""
+        q, the distance of their boxes; for a half-space, the smallest signed distance of
+        a mesh's vertices to its plane (a mesh's nearest point to a plane is a vertex),
+        less :data:`AABB_SLACK`, or of the robot box for a primitive (-inf where they
+        meet: coal may report a negative distance inside)."""
         table, obs = self.table, self.obstacles
         lo, hi = self._robot_boxes()
         i = ks - table.n_self
@@ -314,6 +321,13 @@ class PairQueries:
         hs = self._halfspace[o]
         if np.any(hs):
             d[hs] = np.nan_to_num(self._plane_gaps(g[hs], o[hs]), nan=0.0)
+            for j in np.flatnonzero(hs).tolist():
+                v = self._vertices[int(g[j])]
+                if v is None or len(v) == 0:
+                    continue
+                M, n = self.gd.oMg[int(g[j])], self._plane_n[int(o[j])]
+                low = float(n @ M.translation) + float((v @ (M.rotation.T @ n)).min())
+                d[j] = max(d[j], low - self._plane_d[int(o[j])] - AABB_SLACK)
         return np.where(d > 0.0, d, -np.inf)
 
     def collide(self, k: int) -> bool:
