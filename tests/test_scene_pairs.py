@@ -187,3 +187,28 @@ def test_a_clearance_cutoff_keeps_the_exact_minimum_below_it(robot):
                 above += 1
                 assert fig.distance >= expected - 1e-9 and fig.lower_bound >= cutoff
     assert below >= 3 and above >= 3, (below, above)
+
+
+def test_a_box_pairs_vertex_bound_is_below_the_exact_distance(robot, cell):
+    """vertex_bound (the mesh's vertices beyond one face plane of the box) never exceeds
+    the truth's exact distance, and it is a real bound (above zero) for most pairs of
+    links clear of their box."""
+    scene, truth = cell
+    names = [o.name for o in truth.gm.geometryObjects]
+    table = scene.pair_table
+    boxes = [i for i, o in enumerate(scene.obstacles) if isinstance(o, Box)]
+    queries = scene.queries()
+    n_real = n_clear = 0
+    for q in _configs(robot, 6, 9):
+        queries.place(q)
+        d = truth.distances(q)
+        for j in np.flatnonzero(np.isin(table.obstacle, boxes)).tolist():
+            link = names[int(table.link[j])]
+            if link.startswith("ee_link"):
+                continue
+            exact = d[(link, scene.obstacles[int(table.obstacle[j])].name)]
+            bound = queries.vertex_bound(table.n_self + j)
+            assert bound <= exact + 1e-12, (link, bound, exact)
+            n_clear += exact > 0.0
+            n_real += bound > 0.0
+    assert n_real >= 0.5 * n_clear > 100, (n_real, n_clear)

@@ -234,6 +234,11 @@ class PairQueries:
             geom, T = obstacles.objects[i].geometry, obstacles.poses[i]
             self._plane_n[i] = T[:3, :3] @ np.asarray(geom.n, dtype=float)
             self._plane_d[i] = float(geom.d) + float(self._plane_n[i] @ T[:3, 3])
+        # Box obstacles as (rotation, centre, half extents), world (None for other shapes).
+        self._obstacle_box = [(obstacles.poses[i][:3, :3], obstacles.poses[i][:3, 3],
+                               np.asarray(o.geometry.halfSide, dtype=float))
+                              if isinstance(o.geometry, coal.Box) else None
+                              for i, o in enumerate(obstacles.objects)]
         # (V, 3) vertices of each mesh or convex robot geometry in its frame (None for a
         # primitive): a mesh is nearest to a plane at one of its vertices.
         self._vertices = [np.asarray(g.vertices(), dtype=float) if isinstance(g, coal.BVHModelBase)
@@ -330,6 +335,26 @@ class PairQueries:
                 d[j] = max(d[j], low - self._plane_d[int(o[j])] - AABB_SLACK)
         return np.where(d > 0.0, d, -np.inf)
 
+    def vertex_bound(self, k: int) -> float:
+        """A lower bound, m, of obstacle pair k's distance at the placed q from its robot
+        geometry's vertices (a mesh is nearest to a plane at a vertex): for a box
+        obstacle, the largest over its six faces of the vertices' smallest distance beyond
+        that face's plane (the box lies behind each), for a half-space the vertices'
+        distance to its plane, less :data:`AABB_SLACK`; -inf for a primitive robot
+        geometry, another obstacle shape, or where it is not positive."""
+        i = k - self.table.n_self
+        g, o = int(self.table.link[i]), int(self.table.obstacle[i])
+        v, box = self._vertices[g], self._obstacle_box[o]
+        if self._halfspace[o]:
+            return float(self.lower_bounds(np.array([k], dtype=np.int64))[0])
+        if v is None or len(v) == 0 or box is None:
+            return -math.inf
+        R_o, c_o, h = box
+        M = self.gd.oMg[g]
+        u = v @ (M.rotation.T @ R_o) + (M.translation - c_o) @ R_o  # (V, 3) in the box frame
+        low = float(np.max(np.maximum(u.min(axis=0) - h, -u.max(axis=0) - h))) - AABB_SLACK
+        return low if low > 0.0 else -math.inf
+
     def collide(self, k: int) -> bool:
         """Exact coal collision of pair k at the placed q (obstacle pairs padded)."""
         table = self.table
@@ -400,6 +425,8 @@ class PairQueries:
         for k, bound in zip(rest[order].tolist(), lb[order].tolist(), strict=True):
             if bound > best:
                 break
+            if self.vertex_bound(k) > best:
+                continue
             d = self.distance(k)
             if d < best or (d == best and k < best_k):
                 best, best_k = d, k

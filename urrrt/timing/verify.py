@@ -536,6 +536,9 @@ def min_clearance(scene: Scene, q: np.ndarray, *, deadline: float = math.inf,
         if placed != k:
             exact.place(q[k])
             placed = k
+        if flat != first and math.isfinite(cutoff) and \
+                exact.vertex_bound(int(pairs[i])) >= min(best, cutoff):
+            continue  # its vertices keep it off the minimum (or above the cutoff)
         d = d0 if flat == first else exact.distance(int(pairs[i]))
         queries += 1
         if d < best:
