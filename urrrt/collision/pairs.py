@@ -224,6 +224,26 @@ class PairQueries:
         self._h_local = np.array([h for _, h in boxes]).reshape(-1, 3)
         self._tf: list[coal.Transform3s | None] = [None] * len(self._geoms)
         self._box: tuple[np.ndarray, np.ndarray] | None = None
+        # The half-space obstacles (a floor) as world planes n . x <= d: their boxes are
+        # infinite, so a robot box is bounded against the plane instead.
+        self._halfspace = np.array([isinstance(o.geometry, coal.Halfspace)
+                                    for o in obstacles.objects], dtype=bool)
+        self._plane_n = np.zeros((len(obstacles.objects), 3))
+        self._plane_d = np.zeros(len(obstacles.objects))
+        for i in np.flatnonzero(self._halfspace).tolist():
+            geom, T = obstacles.objects[i].geometry, obstacles.poses[i]
+            self._plane_n[i] = T[:3, :3] @ np.asarray(geom.n, dtype=float)
+            self._plane_d[i] = float(geom.d) + float(self._plane_n[i] @ T[:3, 3])
+        # Box obstacles as (rotation, centre, half extents), world (None for other shapes).
+        self._obstacle_box = [(obstacles.poses[i][:3, :3], obstacles.poses[i][:3, 3],
+                               np.asarray(o.geometry.halfSide, dtype=float))
+                              if isinstance(o.geometry, coal.Box) else None
+                              for i, o in enumerate(obstacles.objects)]
+        # (V, 3) vertices of each mesh or convex robot geometry in its frame (None for a
+        # primitive): a mesh is nearest to a plane at one of its vertices.
+        self._vertices = [np.asarray(g.vertices(), dtype=float) if isinstance(g, coal.BVHModelBase)
+                          else np.asarray(g.points(), dtype=float)
+                          if isinstance(g, coal.ConvexBase) else None for g in self._geoms]
 
     # ------------------------------------------------------------ placing
     def place(self, q: np.ndarray) -> None:
@@ -255,29 +275,47 @@ class PairQueries:
             self._box = (c - h - AABB_SLACK, c + h + AABB_SLACK)
         return self._box
 
+    def _plane_gaps(self, g: np.ndarray, o: np.ndarray) -> np.ndarray:
+        """(len(g),) m: the smallest signed distance of robot geometry g's placed box to
+        the plane of half-space obstacle o (a lower bound of the geometry's; nan for an
+        unbounded box)."""
+        lo, hi = self._robot_boxes()
+        n = self._plane_n[o]
+        with np.errstate(invalid="ignore"):
+            low = (np.einsum("ij,ij->i", n, 0.5 * (lo[g] + hi[g]))
+                   - np.einsum("ij,ij->i", np.abs(n), 0.5 * (hi[g] - lo[g])))
+        return low - self._plane_d[o] - AABB_SLACK
+
     # ------------------------------------------------------------ pairs
     def near(self, margin: float, links: Sequence[int] | None = None) -> np.ndarray:
         """Obstacle pairs (sorted int64 pair indices) whose boxes are within ``margin`` m
-        at the placed q, of robot geometries ``links`` (default: all); the others are
-        farther apart than ``margin``."""
+        at the placed q (for a half-space: the box within ``margin`` of its plane), of
+        robot geometries ``links`` (default: all); the others are farther apart than
+        ``margin``."""
         table, obs = self.table, self.obstacles
         if len(table.link) == 0:
             return np.zeros(0, dtype=np.int64)
         lo, hi = self._robot_boxes()
+        planes = np.flatnonzero(self._halfspace)
         out = []
         for g in range(table.n_robot) if links is None else links:
             row = table.index[g]
             if not np.any(row >= 0):
                 continue
             hit = np.all((obs.lo <= hi[g] + margin) & (obs.hi >= lo[g] - margin), axis=1)
+            if len(planes):
+                gap = self._plane_gaps(np.full(len(planes), g), planes)
+                hit[planes] = ~(gap > margin)  # an unbounded box (nan) stays near
             ks = row[hit]
             out.append(ks[ks >= 0])
         return np.sort(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
 
     def lower_bounds(self, ks: np.ndarray) -> np.ndarray:
         """(len(ks),) m: a lower bound of the distance of each obstacle pair at the placed
-        q, the distance of their boxes (-inf where the boxes meet: coal may report a
-        negative distance inside)."""
+        q, the distance of their boxes; for a half-space, the smallest signed distance of
+        a mesh's vertices to its plane (a mesh's nearest point to a plane is a vertex),
+        less :data:`AABB_SLACK`, or of the robot box for a primitive (-inf where they
+        meet: coal may report a negative distance inside)."""
         table, obs = self.table, self.obstacles
         lo, hi = self._robot_boxes()
         i = ks - table.n_self
@@ -285,7 +323,37 @@ class PairQueries:
         with np.errstate(invalid="ignore"):
             gap = np.maximum(np.maximum(obs.lo[o] - hi[g], lo[g] - obs.hi[o]), 0.0)
         d = np.linalg.norm(np.nan_to_num(gap, nan=0.0), axis=1)
+        hs = self._halfspace[o]
+        if np.any(hs):
+            d[hs] = np.nan_to_num(self._plane_gaps(g[hs], o[hs]), nan=0.0)
+            for j in np.flatnonzero(hs).tolist():
+                v = self._vertices[int(g[j])]
+                if v is None or len(v) == 0:
+                    continue
+                M, n = self.gd.oMg[int(g[j])], self._plane_n[int(o[j])]
+                low = float(n @ M.translation) + float((v @ (M.rotation.T @ n)).min())
+                d[j] = max(d[j], low - self._plane_d[int(o[j])] - AABB_SLACK)
         return np.where(d > 0.0, d, -np.inf)
+
+    def vertex_bound(self, k: int) -> float:
+        """A lower bound, m, of obstacle pair k's distance at the placed q from its robot
+        geometry's vertices (a mesh is nearest to a plane at a vertex): for a box
+        obstacle, the largest over its six faces of the vertices' smallest distance beyond
+        that face's plane (the box lies behind each), for a half-space the vertices'
+        distance to its plane, less :data:`AABB_SLACK`; -inf for a primitive robot
+        geometry, another obstacle shape, or where it is not positive."""
+        i = k - self.table.n_self
+        g, o = int(self.table.link[i]), int(self.table.obstacle[i])
+        v, box = self._vertices[g], self._obstacle_box[o]
+        if self._halfspace[o]:
+            return float(self.lower_bounds(np.array([k], dtype=np.int64))[0])
+        if v is None or len(v) == 0 or box is None:
+            return -math.inf
+        R_o, c_o, h = box
+        M = self.gd.oMg[g]
+        u = v @ (M.rotation.T @ R_o) + (M.translation - c_o) @ R_o  # (V, 3) in the box frame
+        low = float(np.max(np.maximum(u.min(axis=0) - h, -u.max(axis=0) - h))) - AABB_SLACK
+        return low if low > 0.0 else -math.inf
 
     def collide(self, k: int) -> bool:
         """Exact coal collision of pair k at the placed q (obstacle pairs padded)."""
@@ -357,6 +425,8 @@ class PairQueries:
         for k, bound in zip(rest[order].tolist(), lb[order].tolist(), strict=True):
             if bound > best:
                 break
+            if self.vertex_bound(k) > best:
+                continue
             d = self.distance(k)
             if d < best or (d == best and k < best_k):
                 best, best_k = d, k
