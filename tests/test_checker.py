@@ -299,6 +299,26 @@ def test_lever_arms_of_the_ur5(robot):
         assert np.all(lever[g, j:] == 0.0) and np.all(lever[g, :j] > 0.0)
 
 
+
+def test_pairs_of_one_reach_class_have_the_same_reach_bound(robot):
+    """certify_motion computes one reach per class (kernels.certify.pair_reach reads only
+    the pair's weight row and moving geometry): the pairs of a class must agree on both,
+    two classes must not (else the grouping is not the finest), and a robot geometry's
+    pairs with the obstacles share one class (what makes the classes few)."""
+    obstacles = tuple(Box(f"b{k}", (0.5, -0.4 + 0.4 * k, 0.3), (0.1, 0.1, 0.1))
+                      for k in range(3))
+    pairs = Scene(robot, obstacles, tool=TOOL).checker.model.pairs
+    rep = pairs.class_pair[pairs.reach_class]
+    assert np.array_equal(pairs.weight, pairs.weight[rep])
+    assert np.array_equal(pairs.moving, pairs.moving[rep])
+    assert np.array_equal(pairs.reach_class[pairs.class_pair], np.arange(len(pairs.class_pair)))
+    keys = {(tuple(pairs.weight[c]), int(pairs.moving[c])) for c in pairs.class_pair}
+    assert len(keys) == len(pairs.class_pair)
+    box = pairs.kind == kn.PAIR_BOX
+    for a in np.unique(pairs.a[box]):
+        assert len(np.unique(pairs.reach_class[box & (pairs.a == a)])) == 1
+    assert len(pairs.class_pair) < len(pairs.kind)
+
 # ------------------------------------------------------------- exact validity
 def test_checker_is_valid_equals_scene_is_valid(robot, tmp_path):
     obstacles = mixed_scene(tmp_path)

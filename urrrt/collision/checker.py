@@ -592,15 +592,34 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
     b_o = np.concatenate([order.slot[table.obstacle[order.direct]], order.group]).astype(i64)
     n_self = len(p_kind)
     w_self = np.array(W).reshape(-1, lever.shape[1])
+    weight = np.concatenate([w_self, lever[a_o]])
+    moving = np.concatenate([np.array(p_hi, dtype=i64), a_o])
+    reach_class, class_pair = reach_classes(weight, moving)
     return kn.PairPack(
         kind=np.concatenate([np.array(p_kind, dtype=i64), kind_o]),
         a=np.concatenate([np.array(p_a, dtype=i64), a_o]),
         b=np.concatenate([np.array(p_b, dtype=i64), b_o]),
         padding=np.concatenate([np.zeros(n_self), np.full(len(a_o), scene.padding)]),
-        weight=np.concatenate([w_self, lever[a_o]]),
-        moving=np.concatenate([np.array(p_hi, dtype=i64), a_o]),
+        weight=weight,
+        moving=moving,
         floor=np.concatenate([self_pair_floors(scene, w_self), np.full(len(a_o), -np.inf)]),
+        reach_class=reach_class,
+        class_pair=class_pair,
     )
+
+
+def reach_classes(weight: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) int64 class of each pair and (C,) int64 first pair of each class: the pairs
+    with equal ``weight`` rows ((P, J) m/rad) and ``moving`` geometries ((P,) int64),
+    whose reach along a segment (``kernels.certify.pair_reach``) is the same number."""
+    if len(moving) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    key = np.column_stack([weight, moving.astype(float)])
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # classes in the order of their first pair
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[inverse.reshape(-1)].astype(np.int64), first[order].astype(np.int64)
 
 
 #: A one-joint self pair is proven apart over that joint's range on intervals at most

@@ -233,6 +233,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
     model, ws = unpack_args(args)
     robot, pairs = model.robot, model.pairs
     W, p_hi = pairs.weight, pairs.moving
+    p_class, class_pair = pairs.reach_class, pairs.class_pair
     P = W.shape[0]
     nj = robot.joint_R.shape[0]
     nq, lb, n_r = ws.q, ws.lb, ws.axis_dist
@@ -318,6 +319,8 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
     # segment between two configurations within them (the limits are a box)
     always_free = pairs.floor > pairs.padding
     dq = np.empty(nj)
+    # a pair's reach is its class's: a robot geometry's pairs with all obstacles share one
+    class_reach = np.empty(class_pair.shape[0])
     while head < tail:
         i = qi[head]
         j = qj[head]
@@ -328,11 +331,13 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
             dq[k] = abs(nq[j, k] - nq[i, k])
             if dq[k] > dmax:
                 dmax = dq[k]
+        for c in range(class_pair.shape[0]):
+            class_reach[c] = pair_reach(class_pair[c], i, j, dq, W, p_hi, n_r)
         open_pair = False
         for p in range(P):
             if always_free[p]:
                 continue
-            reach = pair_reach(p, i, j, dq, W, p_hi, n_r)
+            reach = class_reach[p_class[p]]
             gap = reach - lb[i, p] - lb[j, p]
             if gap < 0.0:
                 continue
@@ -367,7 +372,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         # no point of pair p moves by more than half its reach from either end to the
         # midpoint, so its distance there is at least the larger end bound minus that
         for p in range(P):
-            ws.inherit[n, p] = max(lb[i, p], lb[j, p]) - 0.5 * pair_reach(p, i, j, dq, W, p_hi, n_r)
+            ws.inherit[n, p] = max(lb[i, p], lb[j, p]) - 0.5 * class_reach[p_class[p]]
         r = eval_node(n, model, ws)
         if r == UNDECIDED:
             st[ST_HEAD] = head

@@ -228,6 +228,10 @@ class PairPack(NamedTuple):
         floor: (P,) m, a lower bound of the pair's distance at every configuration
             within the joint limits (-inf where none is known); where it is above the
             padding the pair is free everywhere, and no segment bounds it.
+        reach_class: (P,) int64 the pair's reach class: pairs with the same ``weight``
+            row and ``moving`` geometry (a robot geometry's pairs with all obstacles)
+            move by the same bound along a segment, computed once per class.
+        class_pair: (C,) int64 the first pair of each reach class.
     """
 
     kind: np.ndarray
@@ -237,6 +241,8 @@ class PairPack(NamedTuple):
     weight: np.ndarray
     moving: np.ndarray
     floor: np.ndarray
+    reach_class: np.ndarray
+    class_pair: np.ndarray
 
 
 class HullPack(NamedTuple):
