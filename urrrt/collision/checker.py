@@ -592,6 +592,7 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
     b_o = np.concatenate([order.slot[table.obstacle[order.direct]], order.group]).astype(i64)
     n_self = len(p_kind)
     w_self = np.array(W).reshape(-1, lever.shape[1])
+    cell_joint, cells = self_pair_cell_floors(scene)
     return kn.PairPack(
         kind=np.concatenate([np.array(p_kind, dtype=i64), kind_o]),
         a=np.concatenate([np.array(p_a, dtype=i64), a_o]),
@@ -600,6 +601,8 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
         weight=np.concatenate([w_self, lever[a_o]]),
         moving=np.concatenate([np.array(p_hi, dtype=i64), a_o]),
         floor=np.concatenate([self_pair_floors(scene, w_self), np.full(len(a_o), -np.inf)]),
+        floor_joint=np.concatenate([cell_joint, np.full(len(a_o), -1)]).astype(i64),
+        floor_cells=np.concatenate([cells, np.full((len(a_o), FLOOR_CELLS), -np.inf)]),
     )
 
 
@@ -655,20 +658,100 @@ def self_pair_floors(scene, weight: np.ndarray) -> np.ndarray:
     return floors
 
 
+#: Cells of a piecewise floor (:func:`self_pair_cell_floors`) over its joint's range.
+FLOOR_CELLS = 64
+#: Each cell's floor holds on the cell widened by this on each side, rad, so that the
+#: kernel's rounding of a joint value to its cell (~1e-15 rad) never leaves the cell.
+FLOOR_CELL_SLACK = 1e-9
+
+
+def self_pair_cell_floors(scene) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise floors of the robot's self pairs that two or three joints move, from
+    solids of revolution (:mod:`urrrt.collision.revolve`).
+
+    Returns, per self pair (collision pair k < S of the scene's ``geom_model``):
+        joint: (S,) int64, the joint (column of q) whose value picks a pair's floor, -1
+        for none; cells: (S, :data:`FLOOR_CELLS`) m, the floor of pair p on cell c of
+        that joint's range (``FLOOR_CELLS`` equal cells from ``q_lower`` to ``q_upper``),
+        a lower bound of its exact distance at every configuration within the joint
+        limits whose joint value lies in the cell (-inf: none).
+
+    A pair of two joints replaces one side by its stack (both ways are tried; the one
+    with more floored cells is kept), a pair of three both; the joint left turns the
+    deeper side (lever: that side's largest distance from its origin), and each cell's
+    floor is :func:`_one_joint_floor` over it.  Only pairs of two robot meshes get one.
+    """
+    robot = scene.robot
+    lo, hi = np.asarray(robot.q_lower, dtype=float), np.asarray(robot.q_upper, dtype=float)
+    gm = scene.geom_model
+    joint = np.full(len(gm.collisionPairs), -1, dtype=np.int64)
+    cells = np.full((len(gm.collisionPairs), FLOOR_CELLS), -np.inf)
+    own = _ROBOT_CELL_FLOORS.setdefault(robot, {})
+    n_own = len(robot.collision_model.geometryObjects)
+    for p, pair in enumerate(gm.collisionPairs):
+        if max(pair.first, pair.second) >= n_own:
+            continue
+        key = (pair.first, pair.second)
+        if key not in own:
+            own[key] = _revolved_cells(robot, gm.geometryObjects[pair.first],
+                                       gm.geometryObjects[pair.second], lo, hi)
+        if own[key] is not None:
+            joint[p], cells[p] = own[key]
+    return joint, cells
+
+
+def _revolved_cells(robot, a: pin.GeometryObject, b: pin.GeometryObject, lo: np.ndarray,
+                    hi: np.ndarray) -> tuple[int, np.ndarray] | None:
+    """(joint, cells) of :func:`self_pair_cell_floors` for the pair of geometries a, b,
+    or None (not two meshes, not two or three joints apart, or no cell floored)."""
+    from urrrt.collision import revolve
+
+    if not all(isinstance(o.geometry, coal.BVHModelBase) for o in (a, b)):
+        return None
+    if a.parentJoint > b.parentJoint:
+        a, b = b, a
+    model = robot.model
+    modes = {2: [(True, False), (False, True)], 3: [(True, True)]}.get(
+        b.parentJoint - a.parentJoint, [])
+    best: tuple[int, np.ndarray] | None = None
+    for rev_a, rev_b in modes:
+        x = revolve.revolved_side(model, a, a.parentJoint + 1) if rev_a else revolve.mesh_side(a)
+        y = revolve.revolved_side(model, b, b.parentJoint) if rev_b else revolve.mesh_side(b)
+        k = y.joint - 1  # the one joint left: it turns y's joint frame against x's
+        exact = revolve.SweptQueries(model, x, y)
+        q = np.clip(np.zeros(len(lo)), lo, hi)
+        edges = np.linspace(lo[k], hi[k], FLOOR_CELLS + 1)
+        ds = [_joint_distance(exact, 0, k, q, t) for t in edges]
+        # a floor over a cell holds FLOOR_CELL_SLACK outside it, less the lever times that
+        out = np.array([_floor_between(exact, 0, k, y.radius, q, edges[c:c + 2], ds[c:c + 2])
+                        for c in range(FLOOR_CELLS)]) - y.radius * FLOOR_CELL_SLACK
+        if np.isfinite(out).any() and (best is None or
+                                       np.isfinite(out).sum() > np.isfinite(best[1]).sum()):
+            best = (k, out)
+    return best
+
+
 def _one_joint_floor(exact, p: int, k: int, w: float, q: np.ndarray, lo: float,
                      hi: float) -> float:
     """The floor (m) of self pair p (see :func:`self_pair_floors`) that only joint k
     moves, at most ``w`` m/rad, as joint k sweeps [lo, hi] rad from configuration q (J,)
     rad (overwritten); ``exact``: the scene's :class:`PairQueries`."""
-
-    def dist(t: float) -> float:
-        q[k] = t
-        exact.place(q)
-        return -np.inf if exact.collide(p) else exact.distance(p)
-
     n = max(1, int(np.ceil((hi - lo) / FLOOR_STEP)))
     ts = np.linspace(lo, hi, n + 1)
-    ds = [dist(t) for t in ts]
+    return _floor_between(exact, p, k, w, q, ts, [_joint_distance(exact, p, k, q, t) for t in ts])
+
+
+def _joint_distance(exact, p: int, k: int, q: np.ndarray, t: float) -> float:
+    """Pair p's exact distance (m; -inf if it collides) at q (J,) rad with q[k] = t."""
+    q[k] = t
+    exact.place(q)
+    return -np.inf if exact.collide(p) else exact.distance(p)
+
+
+def _floor_between(exact, p: int, k: int, w: float, q: np.ndarray, ts: np.ndarray,
+                   ds: list[float]) -> float:
+    """The floor (m) of :func:`_one_joint_floor` over [ts[0], ts[-1]] rad, from the
+    intervals between the joint values ``ts`` with distances ``ds`` (m) there."""
     todo = list(zip(ts[:-1], ts[1:], ds[:-1], ds[1:], strict=True))
     best = np.inf
     while todo:
@@ -680,7 +763,7 @@ def _one_joint_floor(exact, p: int, k: int, w: float, q: np.ndarray, lo: float,
         if t - s < FLOOR_MIN_STEP or not (d_s > 0.0 and d_t > 0.0):
             return -np.inf
         m = 0.5 * (s + t)
-        d_m = dist(m)
+        d_m = _joint_distance(exact, p, k, q, m)
         todo += [(s, m, d_s, d_m), (m, t, d_m, d_t)]
     return float(best)
 
@@ -868,6 +951,10 @@ _ROBOT_PACKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: Per Robot, the floors of :func:`self_pair_floors` of its own self pairs, by pair
 #: (first, second) geometry (a Robot is read-only, so they never go stale).
 _ROBOT_FLOORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+#: Per Robot, the (joint, cells) of :func:`self_pair_cell_floors` of its own self pairs
+#: (None: none), by pair (first, second) geometry.
+_ROBOT_CELL_FLOORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def robot_geometry_packs(scene) -> list[GeometryPack]:

@@ -126,9 +126,34 @@ def sphere_bounds(i, model, ws):
                         best = d
                         bs = s
                         bu = u
-        lb[p] = max(best, pairs.floor[p]) - pairs.padding[p]
+        lb[p] = max(best, pairs.floor[p], cell_floor(p, ws.q[i], ws.q[i], model)) \
+            - pairs.padding[p]
         arg_s[p] = bs
         arg_u[p] = bu
+
+
+@numba.njit(**JIT_INLINE)
+def cell_floor(p, q_a, q_b, model):
+    """The piecewise floor (m) of pair p (``PairPack.floor_cells``) on the segment from
+    q_a to q_b (J,) rad: the smallest over the cells its joint's values pass; -inf if the
+    pair has none or a value is outside the joint limits."""
+    pairs, robot = model.pairs, model.robot
+    k = pairs.floor_joint[p]
+    if k < 0:
+        return -np.inf
+    lo = robot.q_lo[k]
+    hi = robot.q_hi[k]
+    s = min(q_a[k], q_b[k])
+    t = max(q_a[k], q_b[k])
+    if not (lo <= s and t <= hi):
+        return -np.inf
+    n = pairs.floor_cells.shape[1]
+    c0 = min(n - 1, int((s - lo) / (hi - lo) * n))
+    c1 = min(n - 1, int((t - lo) / (hi - lo) * n))
+    best = np.inf
+    for c in range(c0, c1 + 1):
+        best = min(best, pairs.floor_cells[p, c])
+    return best
 
 
 @numba.njit(**JIT_INLINE)

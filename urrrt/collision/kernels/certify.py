@@ -20,7 +20,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.bounds import group_members, plane_bound, sphere_bounds, vertex_inside
+from urrrt.collision.kernels.bounds import (
+    cell_floor,
+    group_members,
+    plane_bound,
+    sphere_bounds,
+    vertex_inside,
+)
 from urrrt.collision.kernels.bvh import has_mesh_bound, pair_mesh_bound
 from urrrt.collision.kernels.geometry import geom_poses
 from urrrt.collision.kernels.layout import (
@@ -330,7 +336,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
                 dmax = dq[k]
         open_pair = False
         for p in range(P):
-            if always_free[p]:
+            if always_free[p] or cell_floor(p, nq[i], nq[j], model) > pairs.padding[p]:
                 continue
             reach = pair_reach(p, i, j, dq, W, p_hi, n_r)
             gap = reach - lb[i, p] - lb[j, p]

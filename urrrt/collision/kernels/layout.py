@@ -228,6 +228,12 @@ class PairPack(NamedTuple):
         floor: (P,) m, a lower bound of the pair's distance at every configuration
             within the joint limits (-inf where none is known); where it is above the
             padding the pair is free everywhere, and no segment bounds it.
+        floor_joint: (P,) int64, the joint (column of q) whose value picks the pair's
+            piecewise floor from ``floor_cells``, -1 for none.
+        floor_cells: (P, C) m: on cell c of that joint's range (C equal cells from
+            ``RobotPack.q_lo`` to ``q_hi``), a lower bound of the pair's distance at
+            every configuration within the joint limits whose joint value is in the
+            cell (-inf where none is known).
     """
 
     kind: np.ndarray
@@ -237,6 +243,8 @@ class PairPack(NamedTuple):
     weight: np.ndarray
     moving: np.ndarray
     floor: np.ndarray
+    floor_joint: np.ndarray
+    floor_cells: np.ndarray
 
 
 class HullPack(NamedTuple):
