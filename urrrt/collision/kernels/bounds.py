@@ -126,33 +126,32 @@ def sphere_bounds(i, model, ws):
                         best = d
                         bs = s
                         bu = u
-        lb[p] = max(best, pairs.floor[p], cell_floor(p, ws.q[i], ws.q[i], model)) \
-            - pairs.padding[p]
+        lb[p] = max(best, pairs.floor[p]) - pairs.padding[p]
         arg_s[p] = bs
         arg_u[p] = bu
+    q = ws.q[i]
+    for p in range(pairs.kind.shape[0]):  # the piecewise floors (a few self pairs)
+        k = pairs.floor_joint[p]
+        if k >= 0:
+            f = cell_floor(pairs.floor_cells[p], robot.q_lo[k], robot.q_hi[k], q[k], q[k])
+            lb[p] = max(lb[p], f - pairs.padding[p])
 
 
 @numba.njit(**JIT_INLINE)
-def cell_floor(p, q_a, q_b, model):
-    """The piecewise floor (m) of pair p (``PairPack.floor_cells``) on the segment from
-    q_a to q_b (J,) rad: the smallest over the cells its joint's values pass; -inf if the
-    pair has none or a value is outside the joint limits."""
-    pairs, robot = model.pairs, model.robot
-    k = pairs.floor_joint[p]
-    if k < 0:
-        return -np.inf
-    lo = robot.q_lo[k]
-    hi = robot.q_hi[k]
-    s = min(q_a[k], q_b[k])
-    t = max(q_a[k], q_b[k])
+def cell_floor(cells, lo, hi, a, b):
+    """The smallest piecewise floor (m) of a pair (``cells`` (C,), its row of
+    ``PairPack.floor_cells``) over the cells of its joint's range [lo, hi] rad that the
+    joint values between a and b rad pass; -inf if one is outside [lo, hi]."""
+    s = min(a, b)
+    t = max(a, b)
     if not (lo <= s and t <= hi):
         return -np.inf
-    n = pairs.floor_cells.shape[1]
+    n = cells.shape[0]
     c0 = min(n - 1, int((s - lo) / (hi - lo) * n))
     c1 = min(n - 1, int((t - lo) / (hi - lo) * n))
     best = np.inf
     for c in range(c0, c1 + 1):
-        best = min(best, pairs.floor_cells[p, c])
+        best = min(best, cells[c])
     return best
 
 

@@ -336,7 +336,11 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
                 dmax = dq[k]
         open_pair = False
         for p in range(P):
-            if always_free[p] or cell_floor(p, nq[i], nq[j], model) > pairs.padding[p]:
+            if always_free[p]:
+                continue
+            k = pairs.floor_joint[p]
+            if k >= 0 and cell_floor(pairs.floor_cells[p], robot.q_lo[k], robot.q_hi[k],
+                                     nq[i, k], nq[j, k]) > pairs.padding[p]:
                 continue
             reach = pair_reach(p, i, j, dq, W, p_hi, n_r)
             gap = reach - lb[i, p] - lb[j, p]
