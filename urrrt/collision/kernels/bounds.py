@@ -129,6 +129,30 @@ def sphere_bounds(i, model, ws):
         lb[p] = max(best, pairs.floor[p]) - pairs.padding[p]
         arg_s[p] = bs
         arg_u[p] = bu
+    q = ws.q[i]
+    for p in range(pairs.kind.shape[0]):  # the piecewise floors (a few self pairs)
+        k = pairs.floor_joint[p]
+        if k >= 0:
+            f = cell_floor(pairs.floor_cells[p], robot.q_lo[k], robot.q_hi[k], q[k], q[k])
+            lb[p] = max(lb[p], f - pairs.padding[p])
+
+
+@numba.njit(**JIT_INLINE)
+def cell_floor(cells, lo, hi, a, b):
+    """The smallest piecewise floor (m) of a pair (``cells`` (C,), its row of
+    ``PairPack.floor_cells``) over the cells of its joint's range [lo, hi] rad that the
+    joint values between a and b rad pass; -inf if one is outside [lo, hi]."""
+    s = min(a, b)
+    t = max(a, b)
+    if not (lo <= s and t <= hi):
+        return -np.inf
+    n = cells.shape[0]
+    c0 = min(n - 1, int((s - lo) / (hi - lo) * n))
+    c1 = min(n - 1, int((t - lo) / (hi - lo) * n))
+    best = np.inf
+    for c in range(c0, c1 + 1):
+        best = min(best, cells[c])
+    return best
 
 
 @numba.njit(**JIT_INLINE)

@@ -20,7 +20,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.bounds import group_members, plane_bound, sphere_bounds, vertex_inside
+from urrrt.collision.kernels.bounds import (
+    cell_floor,
+    group_members,
+    plane_bound,
+    sphere_bounds,
+    vertex_inside,
+)
 from urrrt.collision.kernels.bvh import has_mesh_bound, pair_mesh_bound
 from urrrt.collision.kernels.geometry import geom_poses
 from urrrt.collision.kernels.layout import (
@@ -336,6 +342,10 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         open_pair = False
         for p in range(P):
             if always_free[p]:
+                continue
+            k = pairs.floor_joint[p]
+            if k >= 0 and cell_floor(pairs.floor_cells[p], robot.q_lo[k], robot.q_hi[k],
+                                     nq[i, k], nq[j, k]) > pairs.padding[p]:
                 continue
             reach = class_reach[p_class[p]]
             gap = reach - lb[i, p] - lb[j, p]

@@ -232,6 +232,12 @@ class PairPack(NamedTuple):
             row and ``moving`` geometry (a robot geometry's pairs with all obstacles)
             move by the same bound along a segment, computed once per class.
         class_pair: (C,) int64 the first pair of each reach class.
+        floor_joint: (P,) int64, the joint (column of q) whose value picks the pair's
+            piecewise floor from ``floor_cells``, -1 for none.
+        floor_cells: (P, C) m: on cell c of that joint's range (C equal cells from
+            ``RobotPack.q_lo`` to ``q_hi``), a lower bound of the pair's distance at
+            every configuration within the joint limits whose joint value is in the
+            cell (-inf where none is known).
     """
 
     kind: np.ndarray
@@ -243,6 +249,8 @@ class PairPack(NamedTuple):
     floor: np.ndarray
     reach_class: np.ndarray
     class_pair: np.ndarray
+    floor_joint: np.ndarray
+    floor_cells: np.ndarray
 
 
 class HullPack(NamedTuple):
