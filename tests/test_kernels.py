@@ -193,19 +193,28 @@ def test_pairs_handed_to_coal_resume_the_kernel_soundly(scene):
     assert undecided >= 5 and decided_free >= 1
 
 
+def _ur5_and_two_moves(*boxes):
+    """The UR5's checker with a far box (and ``boxes``), a start and two joint moves (rad)."""
+    scene = Scene(Robot.load("ur5"), (Box("far", (2.5, 0.0, 0.5), (0.2, 0.2, 0.2)),) + boxes)
+    q_a = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
+    return (scene.checker, q_a, np.array([1.5, 0.3, -0.8, 0.0, 0.5, -1.0]),
+            np.array([-0.7, -0.4, 0.9, 0.6, 0.0, 0.4]))
+
+
+def _fresh_workspace(c):
+    ws = kn.make_workspace(c.model, c.max_nodes)
+    return ws, kn.pack_args(c.model, ws)
+
+
 def test_bisection_counters_follow_the_tree_and_the_end_node_is_reused():
     """A certified segment is a binary tree of sub-segments: with m midpoints bounded,
     2 + m configurations and 1 + 2m segments are counted.  The next segment from the
     same end reuses that node: one configuration fewer, and the same verdict as a
     fresh workspace."""
-    robot = Robot.load("ur5")
-    scene = Scene(robot, (Box("far", (2.5, 0.0, 0.5), (0.2, 0.2, 0.2)),))
-    c = scene.checker
-    q_a = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
-    q_b = q_a + np.array([1.5, 0.3, -0.8, 0.0, 0.5, -1.0])
-    q_c = q_b + np.array([-0.7, -0.4, 0.9, 0.6, 0.0, 0.4])
-    ws = kn.make_workspace(c.model, c.max_nodes)
-    args = kn.pack_args(c.model, ws)
+    c, q_a, d_b, d_c = _ur5_and_two_moves()
+    q_b = q_a + d_b
+    q_c = q_b + d_c
+    ws, args = _fresh_workspace(c)
     assert kn.certify_motion(q_a, q_b, args, c.min_step, c.refine_gap, False) == kn.FREE
     configs, segments = ws.stats[kn.STAT_CONFIGS], ws.stats[kn.STAT_SEGMENTS]
     midpoints = configs - 2
@@ -214,13 +223,34 @@ def test_bisection_counters_follow_the_tree_and_the_end_node_is_reused():
     assert ws.stats[kn.STAT_END_REUSED] == 0
     ws.stats[:] = 0
     reused = kn.certify_motion(q_b, q_c, args, c.min_step, c.refine_gap, False)
-    fresh_ws = kn.make_workspace(c.model, c.max_nodes)
-    fresh_args = kn.pack_args(c.model, fresh_ws)
+    fresh_ws, fresh_args = _fresh_workspace(c)
     fresh = kn.certify_motion(q_b, q_c, fresh_args, c.min_step, c.refine_gap, False)
     assert reused == fresh == kn.FREE
     assert ws.stats[kn.STAT_END_REUSED] == 1 and fresh_ws.stats[kn.STAT_END_REUSED] == 0
     assert ws.stats[kn.STAT_CONFIGS] == fresh_ws.stats[kn.STAT_CONFIGS] - 1
     assert ws.stats[kn.STAT_SEGMENTS] == fresh_ws.stats[kn.STAT_SEGMENTS]
+
+
+def test_a_segment_from_the_last_segments_start_keeps_that_node():
+    """Segments from one waypoint (the shortcut's pruning) bound the start once: the
+    second costs one configuration fewer than on a fresh workspace, with the same
+    verdict; a check_config in between overwrites node 0, and the start is bounded again."""
+    c, q_a, d_b, d_c = _ur5_and_two_moves(Box("near", (0.45, 0.0, 0.5), (0.1, 0.4, 0.1)))
+    q_b = q_a + d_b
+    q_c = q_a + d_c
+    ws, args = _fresh_workspace(c)
+    kn.certify_motion(q_a, q_b, args, c.min_step, c.refine_gap, False)
+    ws.stats[:] = 0
+    kept = kn.certify_motion(q_a, q_c, args, c.min_step, c.refine_gap, False)
+    fresh_ws, fresh_args = _fresh_workspace(c)
+    fresh = kn.certify_motion(q_a, q_c, fresh_args, c.min_step, c.refine_gap, False)
+    assert kept == fresh
+    assert ws.stats[kn.STAT_START_KEPT] == 1 and fresh_ws.stats[kn.STAT_START_KEPT] == 0
+    assert ws.stats[kn.STAT_CONFIGS] == fresh_ws.stats[kn.STAT_CONFIGS] - 1
+    kn.check_config(q_b, args, False)  # node 0 now holds q_b
+    ws.stats[:] = 0
+    again = kn.certify_motion(q_a, q_c, args, c.min_step, c.refine_gap, False)
+    assert again == fresh and ws.stats[kn.STAT_START_KEPT] == 0
 
 
 def test_state_and_statistics_slots_are_distinct_and_one_counter_per_pair_kind():

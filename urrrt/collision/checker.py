@@ -272,10 +272,10 @@ class MotionChecker:
         return int(self._work.stats[kn.STAT_CONFIGS])
 
     def reset_stats(self) -> None:
-        """Zero the counters and forget the memorised end node."""
+        """Zero the counters and forget the memorised end and start nodes."""
         self.stats = CheckerStats()
         self._work.stats[:] = 0
-        self._work.memo_valid[0] = 0
+        self._work.memo_valid[:] = 0
 
     def derived(self, scene=None, margin: float = 0.0,
                 min_step: float | None = None) -> MotionChecker:

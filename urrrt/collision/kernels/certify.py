@@ -54,6 +54,7 @@ from urrrt.collision.kernels.layout import (
     STAT_PIECE_BOUNDS,
     STAT_PIECE_CLEARED,
     STAT_SEGMENTS,
+    STAT_START_KEPT,
     STAT_UNDECIDED_BOX,
     TIER_GROUP_BOX,
     TIER_HIT,
@@ -247,14 +248,25 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
             if not (lo[k] <= qa[k] <= hi[k] and lo[k] <= qb[k] <= hi[k]):
                 return COLLIDES  # outside the joint limits: invalid like a collision
         # RRT-Connect's connect loop starts each segment where the last one ended:
-        # reuse that end node (node 1) instead of bounding it again.
+        # reuse that end node (node 1) instead of bounding it again.  The shortcut's
+        # pruning tries several segments from one waypoint: node 0 still holds it,
+        # bounded (memo[1] = 1), and is kept as it is.
         reuse = memo[0] == 1
         if reuse:
             for k in range(nj):
                 if qa[k] != memo_q[k]:
                     reuse = False
+        keep = not reuse and memo[1] == 1
+        if keep:
+            for k in range(nj):
+                if qa[k] != nq[0, k]:
+                    keep = False
         memo[0] = 0
-        if reuse:
+        memo[1] = 0
+        if keep:
+            stats[STAT_START_KEPT] += 1
+            st[ST_PHASE] = PHASE_END
+        elif reuse:
             nq[0] = nq[1]
             ws.geom_R[0] = ws.geom_R[1]
             ws.geom_t[0] = ws.geom_t[1]
@@ -287,6 +299,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         st[ST_PHASE] = PHASE_END
         resume = False
     if st[ST_PHASE] == PHASE_END:
+        memo[1] = 1  # node 0 is bounded in full at nq[0] (and only tightened from here on)
         r = eval_node(1, model, ws)
         if r != FREE:
             return r
@@ -403,6 +416,7 @@ def check_config(q, args, resume):
         ws.q[0] = q
         ws.exact[0] = False
         ws.inherit[0] = -1e300
+        ws.memo_valid[1] = 0  # node 0 no longer holds certify_motion's start
     return eval_node(0, model, ws)
 
 
@@ -411,6 +425,7 @@ def sphere_bounds_at(q, args):
     """Sphere lower bounds (P,) m of (distance - padding) of every pair at q (J,) rad
     (bounded in node 0); ``args = pack_args(model, ws)``."""
     model, ws = unpack_args(args)
+    ws.memo_valid[1] = 0  # node 0 no longer holds certify_motion's start
     ws.q[0] = q
     bound_node(0, model, ws)
     for p in range(ws.lb.shape[1]):

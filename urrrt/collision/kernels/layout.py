@@ -119,7 +119,9 @@ STAT_INHERITED = 13
 STAT_PIECE_BOUNDS = 14
 #: Self pairs the piece bound cleared at a node where the spheres and the hulls could not.
 STAT_PIECE_CLEARED = 15
-N_STATS = 16
+#: Start nodes kept in node 0 from the previous segment, which started there too.
+STAT_START_KEPT = 16
+N_STATS = 17
 
 # ---------------------------------------- values of Workspace.tier (int64)
 #: A PAIR_GROUP pair of which only the group's box is bounded (its members are not yet
@@ -376,7 +378,9 @@ class Workspace(NamedTuple):
         axis_dist: (M, G, J) m, bound on the distance of any point of geometry g from
             the axis of joint k (0 where joint k does not move g).
         memo_q: (J,) rad, configuration of the end node kept in node 1.
-        memo_valid: (1,) int64, 1 when node 1 holds a bounded end node at ``memo_q``.
+        memo_valid: (2,) int64, [0]: 1 when node 1 holds a bounded end node at
+            ``memo_q``; [1]: 1 when node 0 holds the bounded start node of the last
+            :func:`~urrrt.collision.kernels.certify.certify_motion` (at ``q[0]``).
         exact: (M, P) bool, coal supplied the exact bound of that node and pair.
         exact_value: (M, P) m, that bound (coal's distance minus padding).
         state: (N_STATE,) int64 resumable state, slots ``ST_*``.
@@ -430,7 +434,7 @@ def make_workspace(model: Model, max_nodes: int) -> Workspace:
         axis_point=np.empty((M, nj, 3)),
         axis_dist=np.empty((M, n_geoms, nj)),
         memo_q=np.zeros(nj),
-        memo_valid=np.zeros(1, dtype=np.int64),
+        memo_valid=np.zeros(2, dtype=np.int64),
         exact=np.zeros((M, n_pairs), dtype=np.bool_),
         exact_value=np.zeros((M, n_pairs)),
         state=np.zeros(N_STATE, dtype=np.int64),
