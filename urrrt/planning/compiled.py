@@ -37,7 +37,9 @@ USE_COAL = True
 def load_kernel(checker) -> None:
     """Load (or, once after an install or an update, compile: about a minute) the search
     kernel for ``checker``'s argument types, so that no timed search pays for it."""
-    if ks.rrt_connect_search.signatures:
+    # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
+    # and the key of this signature is a tree of ~80 numba types (~50 us a call)
+    if ks.rrt_connect_search.overloads:
         return
     if not is_cached(ks.rrt_connect_search):
         log.warning("compiling the planner's search kernel (once; later runs reuse numba's "

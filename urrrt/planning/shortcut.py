@@ -330,7 +330,9 @@ def load_kernel(checker) -> None:
     """Load (or, once after an install or an update, compile: a few minutes on a loaded
     machine) the shortcut kernel for ``checker``'s argument types, so that no timed
     shortcut pays for it."""
-    if ksc.shortcut_run.signatures:
+    # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
+    # and the key of this signature is a tree of ~80 numba types (~50 us a call)
+    if ksc.shortcut_run.overloads:
         return
     if not is_cached(ksc.shortcut_run):
         log.warning("compiling the shortcut kernel (once; later runs reuse numba's cache)")
