@@ -48,6 +48,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from urrrt.collision import floor_cache
 from urrrt.collision import kernels as kn
 from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
 from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
@@ -634,15 +635,27 @@ def self_pair_floors(scene, weight: np.ndarray) -> np.ndarray:
     robot = scene.robot
     lo, hi = np.asarray(robot.q_lower, dtype=float), np.asarray(robot.q_upper, dtype=float)
     floors = np.full(len(weight), -np.inf)
-    # the robot's own pairs depend on the robot only: their floors are kept with it
+    # the robot's own pairs depend on the robot only: their floors are kept with it, and
+    # on disk (urrrt.collision.floor_cache) for the next process
     own = _ROBOT_FLOORS.setdefault(robot, {})
     n_own = len(robot.collision_model.geometryObjects)
+    gm = scene.geom_model
+    ones = [p for p, w_row in enumerate(weight) if np.count_nonzero(w_row > 0.0) == 1]
+    mine = [p for p in ones if max(gm.collisionPairs[p].first, gm.collisionPairs[p].second) < n_own]
+    pairs = [(gm.collisionPairs[p].first, gm.collisionPairs[p].second) for p in mine]
+    disk = None
+    if any(key not in own for key in pairs):
+        disk = floor_cache.floor_key(robot.model, lo, hi, gm, pairs, _floor_constants(),
+                                     np.ascontiguousarray(weight[mine], dtype=float).tobytes())
+        stored = floor_cache.read_floors(disk)
+        if stored is not None:
+            own.update(_decode_floors(stored))
     exact = None
-    for p, w_row in enumerate(weight):
+    built = False
+    for p in ones:
+        w_row = weight[p]
         (moving,) = np.nonzero(w_row > 0.0)
-        if len(moving) != 1:
-            continue
-        pair = scene.geom_model.collisionPairs[p]
+        pair = gm.collisionPairs[p]
         key = (pair.first, pair.second) if max(pair.first, pair.second) < n_own else None
         if key in own:
             floors[p] = own[key]
@@ -655,7 +668,26 @@ def self_pair_floors(scene, weight: np.ndarray) -> np.ndarray:
         floors[p] = best
         if key is not None:
             own[key] = best
+            built = True
+    if built and disk is not None:
+        floor_cache.write_floors(disk, {
+            "pairs": np.array(pairs, dtype=np.int64).reshape(-1, 2),
+            "floors": np.array([own[key] for key in pairs], dtype=float)})
     return floors
+
+
+def _floor_constants() -> dict[str, float]:
+    """The constants the self-pair floors are computed with (part of their disk key)."""
+    return {"FLOOR_STEP": FLOOR_STEP, "FLOOR_MIN_STEP": FLOOR_MIN_STEP, "FLOOR_TOL": FLOOR_TOL,
+            "FLOOR_CELLS": FLOOR_CELLS, "FLOOR_CELL_SLACK": FLOOR_CELL_SLACK}
+
+
+def _decode_floors(stored: dict[str, np.ndarray]) -> dict[tuple[int, int], float]:
+    """The one-joint floors by pair of a stored set ({} if its layout does not match)."""
+    pairs, values = stored.get("pairs"), stored.get("floors")
+    if pairs is None or values is None or pairs.ndim != 2 or len(pairs) != len(values):
+        return {}
+    return {(int(a), int(b)): float(v) for (a, b), v in zip(pairs, values, strict=True)}
 
 
 #: Cells of a piecewise floor (:func:`self_pair_cell_floors`) over its joint's range.
@@ -688,16 +720,40 @@ def self_pair_cell_floors(scene) -> tuple[np.ndarray, np.ndarray]:
     cells = np.full((len(gm.collisionPairs), FLOOR_CELLS), -np.inf)
     own = _ROBOT_CELL_FLOORS.setdefault(robot, {})
     n_own = len(robot.collision_model.geometryObjects)
-    for p, pair in enumerate(gm.collisionPairs):
-        if max(pair.first, pair.second) >= n_own:
-            continue
-        key = (pair.first, pair.second)
+    mine = [p for p, pair in enumerate(gm.collisionPairs) if max(pair.first, pair.second) < n_own]
+    pairs = [(gm.collisionPairs[p].first, gm.collisionPairs[p].second) for p in mine]
+    disk = None
+    if any(key not in own for key in pairs):
+        disk = floor_cache.floor_key(robot.model, lo, hi, gm, pairs, _floor_constants(), b"cells")
+        stored = floor_cache.read_floors(disk)
+        if stored is not None:
+            own.update(_decode_cells(stored))
+    built = False
+    for p, key in zip(mine, pairs, strict=True):
         if key not in own:
-            own[key] = _revolved_cells(robot, gm.geometryObjects[pair.first],
-                                       gm.geometryObjects[pair.second], lo, hi)
+            own[key] = _revolved_cells(robot, gm.geometryObjects[key[0]],
+                                       gm.geometryObjects[key[1]], lo, hi)
+            built = True
         if own[key] is not None:
             joint[p], cells[p] = own[key]
+    if built and disk is not None:
+        floor_cache.write_floors(disk, {
+            "pairs": np.array(pairs, dtype=np.int64).reshape(-1, 2),
+            "joint": np.array([-1 if own[k] is None else own[k][0] for k in pairs], dtype=np.int64),
+            "cells": np.array([np.full(FLOOR_CELLS, -np.inf) if own[k] is None else own[k][1]
+                               for k in pairs], dtype=float).reshape(-1, FLOOR_CELLS)})
     return joint, cells
+
+
+def _decode_cells(stored: dict[str, np.ndarray],
+                  ) -> dict[tuple[int, int], tuple[int, np.ndarray] | None]:
+    """The (joint, cells) by pair of a stored set ({} if its layout does not match)."""
+    pairs, joint, cells = stored.get("pairs"), stored.get("joint"), stored.get("cells")
+    if (pairs is None or joint is None or cells is None or pairs.ndim != 2
+            or cells.shape != (len(pairs), FLOOR_CELLS) or len(joint) != len(pairs)):
+        return {}
+    return {(int(a), int(b)): None if j < 0 else (int(j), cells[i].copy())
+            for i, ((a, b), j) in enumerate(zip(pairs, joint, strict=True))}
 
 
 def _revolved_cells(robot, a: pin.GeometryObject, b: pin.GeometryObject, lo: np.ndarray,

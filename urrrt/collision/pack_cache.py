@@ -54,10 +54,11 @@ NESTED: dict[str, type] = {"tree": MeshTree, "pieces": MeshPieces}
 P = TypeVar("P")
 
 
-def _code_digest() -> str:
+def source_digest(sources: Sequence[str] = BUILDER_SOURCES) -> str:
+    """SHA-256 (hex) of the ``sources`` files (relative to the ``urrrt`` package)."""
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for rel in BUILDER_SOURCES:
+    for rel in sources:
         h.update(rel.encode() + b"\0" + (root / rel).read_bytes() + b"\0")
     return h.hexdigest()
 
@@ -69,7 +70,7 @@ def mesh_key(obj: pin.GeometryObject, code: str | None = None) -> str | None:
     if not isinstance(obj.geometry, coal.BVHModelBase) or path is None or not path.is_file():
         return None
     scale = ",".join(f"{s:.17g}" for s in np.asarray(obj.meshScale, dtype=float))
-    return "|".join([f"pack format {PACK_FORMAT}", code or _code_digest(),
+    return "|".join([f"pack format {PACK_FORMAT}", code or source_digest(),
                      f"coal {coal.__version__}", f"numpy {np.__version__}",
                      f"scipy {scipy.__version__}",
                      type(obj.geometry).__name__, scale, file_digest(path)])
@@ -122,7 +123,7 @@ def cached_packs(objs: Sequence[pin.GeometryObject], build: Callable[[Any], P],
     when it holds it, else built and stored (see the module docstring for the key)."""
     if cache_root() is None:
         return tuple(build(obj.geometry) for obj in objs)
-    code = _code_digest()
+    code = source_digest()
     return tuple(_cached_pack(obj, mesh_key(obj, code), build, pack_type) for obj in objs)
 
 
