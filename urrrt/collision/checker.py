@@ -786,6 +786,9 @@ def _revolved_cells(robot, a: pin.GeometryObject, b: pin.GeometryObject, lo: np.
     if a.parentJoint > b.parentJoint:
         a, b = b, a
     model = robot.model
+    if any(model.parents[j] != j - 1 or model.idx_qs[j] != j - 1
+           for j in range(a.parentJoint + 1, b.parentJoint + 1)):
+        return None  # the stacks and the joint left assume one serial chain between them
     modes = {2: [(True, False), (False, True)], 3: [(True, True)]}.get(
         b.parentJoint - a.parentJoint, [])
     best: tuple[int, np.ndarray] | None = None
