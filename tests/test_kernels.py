@@ -223,6 +223,27 @@ def test_bisection_counters_follow_the_tree_and_the_end_node_is_reused():
     assert ws.stats[kn.STAT_SEGMENTS] == fresh_ws.stats[kn.STAT_SEGMENTS]
 
 
+def test_a_segment_ending_in_collision_costs_one_configuration():
+    """The far end is bounded first: a segment from a free configuration into a box is
+    rejected after bounding that end alone (a planner's segment starts at a tree node,
+    known free), and one that starts in the box is still rejected, after both ends."""
+    robot = Robot.load("ur5")
+    q_free = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
+    q_hit = q_free + np.array([2.0, 0.4, -0.6, 0.0, 0.3, 0.0])
+    tool = robot.fk(q_hit)[:3, 3]  # a small box around the tool at q_hit
+    scene = Scene(robot, (Box("at_the_tool", tuple(tool), (0.08, 0.08, 0.08)),))
+    assert scene.is_valid(q_free) and not scene.is_valid(q_hit)  # exact (coal) truth
+    c = scene.checker
+    ws = kn.make_workspace(c.model, c.max_nodes)
+    args = kn.pack_args(c.model, ws)
+    assert kn.certify_motion(q_free, q_hit, args, c.min_step, c.refine_gap, False) == kn.COLLIDES
+    assert ws.stats[kn.STAT_CONFIGS] == 1
+    ws.stats[:] = 0
+    assert kn.certify_motion(q_hit, q_free, args, c.min_step, c.refine_gap, False) == kn.COLLIDES
+    assert ws.stats[kn.STAT_CONFIGS] == 2
+    assert not scene.check_motion(q_free, q_hit) and not scene.check_motion(q_hit, q_free)
+
+
 def test_state_and_statistics_slots_are_distinct_and_one_counter_per_pair_kind():
     states = [getattr(layout, n) for n in dir(layout) if n.startswith("ST_")]
     stats = [getattr(layout, n) for n in dir(layout) if n.startswith("STAT_")]

@@ -34,6 +34,7 @@ from urrrt.collision.kernels.layout import (
     PAIR_SELF,
     PHASE_BISECT,
     PHASE_END,
+    PHASE_NEAR,
     PHASE_START,
     ST_HEAD,
     ST_NEXT,
@@ -280,18 +281,24 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
         nq[1] = qb
         n_exact[1] = False
         ws.inherit[1] = -1e300
-    if st[ST_PHASE] == PHASE_START:
-        r = eval_node(0, model, ws)
-        if r != FREE:
-            return r
-        st[ST_PHASE] = PHASE_END
-        resume = False
-    if st[ST_PHASE] == PHASE_END:
+    # the far end (node 1) first: a planner's segment starts at a tree node, known free,
+    # and a blocked one most often ends in collision, which then costs one bound, not two
+    ends_done = False
+    if st[ST_PHASE] == PHASE_START or st[ST_PHASE] == PHASE_END:
         r = eval_node(1, model, ws)
         if r != FREE:
             return r
         memo_q[:] = nq[1]
         memo[0] = 1
+        ends_done = st[ST_PHASE] == PHASE_END  # node 0 was reused
+        st[ST_PHASE] = PHASE_NEAR
+        resume = False
+    if st[ST_PHASE] == PHASE_NEAR and not ends_done:
+        r = eval_node(0, model, ws)
+        if r != FREE:
+            return r
+        ends_done = True
+    if ends_done:
         st[ST_PHASE] = PHASE_BISECT
         st[ST_HEAD] = 0
         st[ST_TAIL] = 1

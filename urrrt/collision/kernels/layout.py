@@ -65,7 +65,9 @@ PAIR_SELF = 2
 PAIR_GROUP = 3
 
 # ------------------------------------------- slots of Workspace.state (int64)
-#: Which end node is still to be bounded: PHASE_START, PHASE_END, or PHASE_BISECT.
+#: Which end node is still to be bounded: PHASE_START (both, the far end first),
+#: PHASE_END (the far end; the near one was reused), PHASE_NEAR (the near end, after the
+#: far one), or PHASE_BISECT.
 ST_PHASE = 0
 #: First queued segment not yet checked (index into queue_i / queue_j).
 ST_HEAD = 1
@@ -86,6 +88,7 @@ N_STATE = 8
 PHASE_START = 0
 PHASE_END = 1
 PHASE_BISECT = 2
+PHASE_NEAR = 3
 
 # ------------------------------------------- slots of Workspace.stats (int64)
 #: Configurations bounded (FK and sphere bounds).
