@@ -157,7 +157,10 @@ def test_progress_reports_the_search_as_it_grows(robot):
     assert all(1 <= d["tree_sizes"][0] <= res.tree_sizes[0] for d in seen)
     # with restarts the iterations count every round's samples; the trees start again
     seen.clear()
-    rounds = PlannerSettings(max_iter=700, restart_iterations=250, time_limit_s=60.0)
+    # (local_bias pinned: with these draws the start tree has grown past the size the
+    # new round's reaches by its first report, which shows the restart)
+    rounds = PlannerSettings(max_iter=700, restart_iterations=250, time_limit_s=60.0,
+                             local_bias=0.5)
     res = plan(scene, problem.start, problem.goal, rounds, rng=0, progress=seen.append)
     assert res.status is PlanStatus.MAX_ITER and res.iterations == 700  # rounds 250 + 450
     its = [d["iterations"] for d in seen]

@@ -65,7 +65,7 @@ class PlannerSettings:
     time_limit_s: float = setting(10.0, "Wall-clock limit, checked at every sample and every "
                                   "step of a connect.", unit="s", lo=0.0, lo_open=True,
                                   hi=3600.0)
-    local_bias: float = setting(0.5, "RRT-Connect only: probability of sampling near a node "
+    local_bias: float = setting(0.75, "RRT-Connect only: probability of sampling near a node "
                                 "of the smaller tree.", lo=0.0, hi=1.0)
     local_sigma: float = setting(0.5, "Standard deviation per joint of those samples.",
                                  unit="rad", lo=0.0, lo_open=True, hi=2 * math.pi)
