@@ -662,37 +662,47 @@ def self_pair_floors(scene, weight: np.ndarray) -> np.ndarray:
     ones = [p for p, w_row in enumerate(weight) if np.count_nonzero(w_row > 0.0) == 1]
     mine = [p for p in ones if max(gm.collisionPairs[p].first, gm.collisionPairs[p].second) < n_own]
     pairs = [(gm.collisionPairs[p].first, gm.collisionPairs[p].second) for p in mine]
-    disk = None
-    if any(key not in own for key in pairs):
-        disk = floor_cache.floor_key(robot.model, lo, hi, gm, pairs, _floor_constants(),
-                                     np.ascontiguousarray(weight[mine], dtype=float).tobytes())
-        stored = floor_cache.read_floors(disk)
-        if stored is not None:
-            own.update(_decode_floors(stored))
-    exact = None
-    built = False
+    queries: list = []  # the scene's exact PairQueries, made on first need
+
+    def one(p: int) -> float:
+        if not queries:
+            queries.append(scene.queries())
+        k = int(np.flatnonzero(weight[p] > 0.0)[0])
+        return _one_joint_floor(queries[0], p, k, float(weight[p, k]),
+                                np.clip(np.zeros(len(lo)), lo, hi), float(lo[k]), float(hi[k]))
+
+    index = dict(zip(pairs, mine, strict=True))
+    _fill_robot_floors(
+        own, pairs,
+        lambda: floor_cache.floor_key(robot.model, lo, hi, gm, pairs, _floor_constants(),
+                                      np.ascontiguousarray(weight[mine], dtype=float).tobytes()),
+        _decode_floors, lambda key: one(index[key]),
+        lambda: {"pairs": np.array(pairs, dtype=np.int64).reshape(-1, 2),
+                 "floors": np.array([own[key] for key in pairs], dtype=float)})
     for p in ones:
-        w_row = weight[p]
-        (moving,) = np.nonzero(w_row > 0.0)
         pair = gm.collisionPairs[p]
-        key = (pair.first, pair.second) if max(pair.first, pair.second) < n_own else None
-        if key in own:
-            floors[p] = own[key]
-            continue
-        if exact is None:
-            exact = scene.queries()
-        k = int(moving[0])
-        best = _one_joint_floor(exact, p, k, float(w_row[k]), np.clip(np.zeros(len(lo)), lo, hi),
-                                float(lo[k]), float(hi[k]))
-        floors[p] = best
-        if key is not None:
-            own[key] = best
-            built = True
-    if built and disk is not None:
-        floor_cache.write_floors(disk, {
-            "pairs": np.array(pairs, dtype=np.int64).reshape(-1, 2),
-            "floors": np.array([own[key] for key in pairs], dtype=float)})
+        key = (pair.first, pair.second)
+        floors[p] = own[key] if key in index else one(p)  # tool and attached pairs: per scene
     return floors
+
+
+def _fill_robot_floors(own: dict, pairs: list[tuple[int, int]], disk_key, decode, build,
+                       encode) -> None:
+    """Fill ``own`` (a Robot's floors in memory, by pair of geometries) for ``pairs``: from
+    the disk set under ``disk_key()`` (:mod:`urrrt.collision.floor_cache`) as ``decode``
+    reads it, the rest ``build(pair)``; a set that had to be built is written back as
+    ``encode()`` gives it."""
+    if all(key in own for key in pairs):
+        return
+    disk = disk_key()
+    stored = floor_cache.read_floors(disk)
+    if stored is not None:
+        own.update(decode(stored))
+    missing = [key for key in pairs if key not in own]
+    for key in missing:
+        own[key] = build(key)
+    if missing and disk is not None:
+        floor_cache.write_floors(disk, encode())
 
 
 def _floor_constants() -> dict[str, float]:
@@ -741,26 +751,20 @@ def self_pair_cell_floors(scene) -> tuple[np.ndarray, np.ndarray]:
     n_own = len(robot.collision_model.geometryObjects)
     mine = [p for p, pair in enumerate(gm.collisionPairs) if max(pair.first, pair.second) < n_own]
     pairs = [(gm.collisionPairs[p].first, gm.collisionPairs[p].second) for p in mine]
-    disk = None
-    if any(key not in own for key in pairs):
-        disk = floor_cache.floor_key(robot.model, lo, hi, gm, pairs, _floor_constants(), b"cells")
-        stored = floor_cache.read_floors(disk)
-        if stored is not None:
-            own.update(_decode_cells(stored))
-    built = False
+    _fill_robot_floors(
+        own, pairs,
+        lambda: floor_cache.floor_key(robot.model, lo, hi, gm, pairs, _floor_constants(), b"cells"),
+        _decode_cells,
+        lambda key: _revolved_cells(robot, gm.geometryObjects[key[0]], gm.geometryObjects[key[1]],
+                                    lo, hi),
+        lambda: {"pairs": np.array(pairs, dtype=np.int64).reshape(-1, 2),
+                 "joint": np.array([-1 if own[k] is None else own[k][0] for k in pairs],
+                                   dtype=np.int64),
+                 "cells": np.array([np.full(FLOOR_CELLS, -np.inf) if own[k] is None else own[k][1]
+                                    for k in pairs], dtype=float).reshape(-1, FLOOR_CELLS)})
     for p, key in zip(mine, pairs, strict=True):
-        if key not in own:
-            own[key] = _revolved_cells(robot, gm.geometryObjects[key[0]],
-                                       gm.geometryObjects[key[1]], lo, hi)
-            built = True
         if own[key] is not None:
             joint[p], cells[p] = own[key]
-    if built and disk is not None:
-        floor_cache.write_floors(disk, {
-            "pairs": np.array(pairs, dtype=np.int64).reshape(-1, 2),
-            "joint": np.array([-1 if own[k] is None else own[k][0] for k in pairs], dtype=np.int64),
-            "cells": np.array([np.full(FLOOR_CELLS, -np.inf) if own[k] is None else own[k][1]
-                               for k in pairs], dtype=float).reshape(-1, FLOOR_CELLS)})
     return joint, cells
 
 
