@@ -39,6 +39,18 @@ def problems_glob(text: str) -> str:
     return text
 
 
+def scaling_series(text: str) -> tuple[str, ...]:
+    """An argparse ``type=``: a comma-separated list of series of ``--scaling``."""
+    from urrrt.bench.scaling import SCALING_SERIES
+
+    names = tuple(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
+    bad = [n for n in names if n not in SCALING_SERIES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"{shown(text)}: give some of "
+                                         f"{', '.join(SCALING_SERIES)}, comma-separated")
+    return names
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "bench",
@@ -84,6 +96,12 @@ def register(subparsers) -> None:
                    help="instead: plan the table problems (--problems, default table-*.json) "
                         "with 10, 100 and 1000 small boxes added and report the scene build "
                         "and plan times per count (urrrt.bench.scaling)")
+    p.add_argument("--scaling-series", default="boxes,split", metavar="LIST",
+                   type=scaling_series,
+                   help="series of --scaling, comma-separated (default boxes,split): 'boxes' "
+                        "adds 10/100/1000 boxes (the problem gets harder), 'split' cuts the "
+                        "10 boxes into 10/100/1000 sub-boxes that tile them (the same free "
+                        "space, more primitives)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--ik", type=int_in(1, 100_000), default=None, metavar="N",
                    help="also time ik_batch against ur_analytic_ik on N random poses (section "
@@ -174,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_scaling(args: argparse.Namespace, robots) -> int:
     """``urrrt bench --scaling``: the table of :mod:`urrrt.bench.scaling` into ``summary.md``."""
     from urrrt.bench.runner import BenchSettings
-    from urrrt.bench.scaling import format_scaling, run_scaling
+    from urrrt.bench.scaling import format_scaling, run_scaling, write_scaling_csv
     from urrrt.io.outdir import OutputDir
     from urrrt.io.problems import load_problems
 
@@ -184,10 +202,12 @@ def _run_scaling(args: argparse.Namespace, robots) -> int:
     settings = BenchSettings(planner=args.planner, seeds=args.seeds,
                              time_limit_s=args.time_limit, padding=padding, baseline="none",
                              shortcut_iterations=args.shortcut_iterations)
-    text = format_scaling(run_scaling(problems, robot, settings))
+    report = run_scaling(problems, robot, settings, series=args.scaling_series)
+    text = format_scaling(report.rows)
     with OutputDir(args.out, "bench-scaling") as out:
         out.path("summary.md").write_text(text)
+        write_scaling_csv(out.path("results.csv"), report.runs)
         out.commit()
     print(text, end="")
-    print(f"results: {args.out}/summary.md")
+    print(f"results: {args.out}/summary.md, {args.out}/results.csv")
     return 0
