@@ -16,9 +16,10 @@ Two series, each over the same table problems and seeds:
 
 Per series and count, the table reports the median time to build the scene (the Scene and
 its motion checker, the robot's own packs already cached), the median time of planning
-plus shortcutting, both as a ratio to the smallest count, and the median CPU time per
-bounded configuration (plan + shortcut CPU over the configurations the checker bounded);
-:func:`write_scaling_csv` writes each run.
+plus shortcutting, both as a ratio to the smallest count (and the median of the per-run
+ratios, each run against the same problem and seed at the smallest count), the median CPU
+time per bounded configuration (plan + shortcut CPU over the configurations the checker
+bounded); :func:`write_scaling_csv` writes each run.
 """
 
 from __future__ import annotations
@@ -96,6 +97,8 @@ class ScalingRow:
         series: ``"boxes"`` or ``"split"``.
         cpu_per_config_s: median over the runs of CPU time per bounded configuration, s.
         configs: median bounded configurations per run.
+        plan_ratio_paired: median over the runs of the plan time over the same problem's
+            and seed's plan time at the series' first count.
     """
 
     n_boxes: int
@@ -106,6 +109,7 @@ class ScalingRow:
     series: str = "boxes"
     cpu_per_config_s: float = float("nan")
     configs: float = float("nan")
+    plan_ratio_paired: float = float("nan")
 
 
 def table_boxes(problem: Problem, robot: Robot, n: int, padding: float,
@@ -191,7 +195,9 @@ def run_scaling(problems: Sequence[Problem], robot: Robot, settings: BenchSettin
     plans every problem with seeds ``0 .. settings.seeds - 1``.  The ``split`` series
     splits the ``counts[0]`` boxes of each problem into ``n // counts[0]`` pieces each; its
     first count is the same scenes as the ``boxes`` series' first count, whose runs it
-    shares when both series run.
+    shares when both series run.  A problem's scenes (every series and count) are planned
+    back to back, problem after problem, so that a change of the machine's load during the
+    run falls on all counts alike.
 
     Raises:
         InvalidArgument: an unknown series, or a ``split`` count that is not a multiple of
@@ -211,40 +217,46 @@ def run_scaling(problems: Sequence[Problem], robot: Robot, settings: BenchSettin
              for i, p in enumerate(problems)]
     if settings.warmup and problems:
         runner(Scene(robot, problems[0].obstacles, settings.padding), problems[0], 0)
-    rows: list[ScalingRow] = []
+    shared = "boxes" in series  # the split series' first count is the boxes' first count
+    cells = [(name, n) for name in series for n in counts
+             if not (name == "split" and n == base and shared)]
+    scene_s: dict[tuple[str, int], list[float]] = {c: [] for c in cells}
     runs: list[ScalingRun] = []
+    for problem, extra in zip(problems, boxes, strict=True):
+        # every scene of a problem back to back: a change of the machine's load hits all
+        # counts alike instead of the later ones
+        for name, n in cells:
+            if name == "boxes":
+                added = extra[:n]
+            else:
+                added = tuple(b for box in extra[:base] for b in split_box(box, n // base))
+            t0 = time.perf_counter()
+            scene = Scene(robot, tuple(problem.obstacles) + added, settings.padding)
+            checker = scene.checker  # the checker is part of the scene's cost
+            scene_s[name, n].append(time.perf_counter() - t0)
+            for s in range(settings.seeds):
+                c0, cpu0 = checker.stats.configs + checker.fast_configs, time.process_time()
+                out = runner(scene, problem, s)
+                cpu = time.process_time() - cpu0
+                configs = checker.stats.configs + checker.fast_configs - c0
+                runs.append(ScalingRun(name, n, problem.name, s, out.success,
+                                       out.plan_time_s, cpu, configs))
+    if "split" in series and shared:
+        runs += [dataclasses.replace(r, series="split") for r in runs
+                 if r.series == "boxes" and r.n_boxes == base]
+    rows: list[ScalingRow] = []
     for name in series:
+        first = {(r.problem, r.seed): r.plan_time_s for r in runs
+                 if r.series == name and r.n_boxes == base}
         for n in counts:
-            if name == "split" and n == base and "boxes" in series:
-                shared = [r for r in rows if r.series == "boxes" and r.n_boxes == base][0]
-                rows.append(dataclasses.replace(shared, series=name))
-                runs += [dataclasses.replace(r, series=name) for r in runs
-                         if r.series == "boxes" and r.n_boxes == base]
-                continue
-            scene_s: list[float] = []
-            mine: list[ScalingRun] = []
-            for problem, extra in zip(problems, boxes, strict=True):
-                if name == "boxes":
-                    added = extra[:n]
-                else:
-                    added = tuple(b for box in extra[:base] for b in split_box(box, n // base))
-                t0 = time.perf_counter()
-                scene = Scene(robot, tuple(problem.obstacles) + added, settings.padding)
-                checker = scene.checker  # the checker is part of the scene's cost
-                scene_s.append(time.perf_counter() - t0)
-                for s in range(settings.seeds):
-                    c0, cpu0 = checker.stats.configs + checker.fast_configs, time.process_time()
-                    out = runner(scene, problem, s)
-                    cpu = time.process_time() - cpu0
-                    configs = checker.stats.configs + checker.fast_configs - c0
-                    mine.append(ScalingRun(name, n, problem.name, s, out.success,
-                                           out.plan_time_s, cpu, configs))
-            runs += mine
+            mine = [r for r in runs if r.series == name and r.n_boxes == n]
             rows.append(ScalingRow(
-                n, statistics.median(scene_s), statistics.median(r.plan_time_s for r in mine),
+                n, statistics.median(scene_s["boxes" if (name, n) not in scene_s else name, n]),
+                statistics.median(r.plan_time_s for r in mine),
                 sum(r.success for r in mine), len(mine), name,
                 statistics.median(r.cpu_time_s / max(r.configs, 1) for r in mine),
-                statistics.median(r.configs for r in mine)))
+                statistics.median(r.configs for r in mine),
+                statistics.median(r.plan_time_s / first[r.problem, r.seed] for r in mine)))
             log.info("scaling %s: %d primitives, scene %.3f s, plan %.4f s", name, n,
                      rows[-1].scene_time_s, rows[-1].plan_time_s)
     return ScalingReport(tuple(rows), tuple(runs))
@@ -260,8 +272,8 @@ def format_scaling(rows: Sequence[ScalingRow]) -> str:
         "and free space, n primitives).",
         "",
         "| series | primitives | scene build (median) | x | plan + shortcut (median) | x "
-        "| CPU per configuration (median) | x | configurations (median) | solved |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| x paired | CPU per configuration (median) | x | configurations (median) | solved |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     first: dict[str, ScalingRow] = {}
     for r in rows:
@@ -269,7 +281,8 @@ def format_scaling(rows: Sequence[ScalingRow]) -> str:
         lines.append(
             f"| {r.series} | {r.n_boxes} | {1000 * r.scene_time_s:.1f} ms | "
             f"{r.scene_time_s / r0.scene_time_s:.2f} | {1000 * r.plan_time_s:.1f} ms | "
-            f"{r.plan_time_s / r0.plan_time_s:.2f} | {1e6 * r.cpu_per_config_s:.1f} us | "
+            f"{r.plan_time_s / r0.plan_time_s:.2f} | {r.plan_ratio_paired:.2f} | "
+            f"{1e6 * r.cpu_per_config_s:.1f} us | "
             f"{r.cpu_per_config_s / r0.cpu_per_config_s:.2f} | {r.configs:.0f} | "
             f"{r.solved}/{r.runs} |"
         )
