@@ -20,7 +20,7 @@ import logging
 import os
 import uuid
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -88,4 +88,14 @@ def file_digest(path: str | Path) -> str:
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
+    return h.hexdigest()
+
+
+def sources_digest(sources: Sequence[str]) -> str:
+    """SHA-256 (hex) of the ``sources`` files (paths relative to the ``urrrt`` package),
+    for keys that must change with the code that builds an entry."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for rel in sources:
+        h.update(rel.encode() + b"\0" + (root / rel).read_bytes() + b"\0")
     return h.hexdigest()

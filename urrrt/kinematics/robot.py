@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from urrrt.errors import FrameNotFound, InvalidArgument, RobotLoadError
+from urrrt.kinematics.model_cache import cached_geometry
 from urrrt.kinematics.urdf import CONTINUOUS_LIMIT, PreparedURDF, prepare_urdf
 from urrrt.resources import data_path
 from urrrt.transforms import T_BASE_LINK_UR_BASE, rigid_inverse
@@ -377,11 +378,13 @@ def joint_axis_local(model: pin.Model, joint_id: int) -> np.ndarray:
 
 
 def _build(prepared: PreparedURDF) -> tuple[pin.Model, pin.GeometryModel]:
-    """Pinocchio model and collision geometry of a prepared URDF (the visual geometry is
-    read on first use: :attr:`Robot.visual_model`)."""
+    """Pinocchio model and collision geometry of a prepared URDF (the geometry read from
+    the disk cache when it holds it: :mod:`urrrt.kinematics.model_cache`; the visual
+    geometry is read on first use: :attr:`Robot.visual_model`)."""
     try:
         model = pin.buildModelFromXML(prepared.xml)
-        collision = pin.buildGeomFromUrdfString(model, prepared.xml, pin.GeometryType.COLLISION)
+        collision = cached_geometry(prepared, lambda: pin.buildGeomFromUrdfString(
+            model, prepared.xml, pin.GeometryType.COLLISION))
     except Exception as exc:  # pinocchio raises bare RuntimeError/ValueError
         raise RobotLoadError(
             f"{prepared.path}: pinocchio could not load the URDF: {exc}"

@@ -60,6 +60,8 @@ class PreparedURDF:
         package_dirs: folders from which every resolved mesh is reachable the way
             Pinocchio resolves paths (``D/NAME/rest`` and ``D/relative``), for tools that
             re-read the original file.
+        collision_meshes: the resolved path of every mesh under a ``<collision>``
+            element, in file order (the files Pinocchio reads for the collision model).
     """
 
     path: Path
@@ -69,6 +71,7 @@ class PreparedURDF:
     moving_joints: tuple[tuple[str, str], ...]
     continuous_joints: tuple[str, ...]
     package_dirs: tuple[str, ...]
+    collision_meshes: tuple[str, ...] = ()
 
     @property
     def revolute_joints(self) -> tuple[str, ...]:
@@ -119,6 +122,8 @@ def prepare_urdf(
         mesh.set("filename", str(resolved))
         if pkg_dir not in found_dirs:
             found_dirs.append(pkg_dir)
+    collision_meshes = tuple(mesh.get("filename", "") for coll in root.iter("collision")
+                             for mesh in coll.iter("mesh"))
     moving = tuple(
         (j.get("name", "?"), j.get("type", "?"))
         for j in root.findall("joint")
@@ -137,6 +142,7 @@ def prepare_urdf(
         moving_joints=moving,
         continuous_joints=continuous,
         package_dirs=tuple(found_dirs) or (str(path.resolve().parent),),
+        collision_meshes=collision_meshes,
     )
 
 
