@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -63,14 +64,15 @@ def test_packs_read_back_are_identical_to_fresh_builds(robot, cache_dir):
     objs = robot.collision_model.geometryObjects
     fresh = [geometry_pack(o.geometry) for o in objs]
     n_files = sum(pack_cache.mesh_key(o) is not None for o in objs)
-    assert n_files == 7  # the UR5's seven URDF meshes; the ee_link box is not stored
+    assert n_files == 7  # the UR5's seven URDF meshes
+    assert sum(pack_cache.pack_key(o) is not None for o in objs) == len(objs) == 8
 
     calls: list = []
     first = pack_cache.cached_packs(objs, _counting(calls), GeometryPack)
-    assert len(calls) == len(objs) and len(list(cache_dir.iterdir())) == n_files
+    assert len(calls) == len(objs) and len(list(cache_dir.iterdir())) == len(objs)
     calls.clear()
     second = pack_cache.cached_packs(objs, _counting(calls), GeometryPack)
-    assert len(calls) == len(objs) - n_files  # only the box was built again
+    assert calls == []  # every pack read back, the box's too
     for a, b, c in zip(fresh, first, second, strict=True):
         _assert_identical(a, b)
         _assert_identical(a, c)
@@ -85,12 +87,12 @@ def test_a_damaged_file_is_rebuilt_and_rewritten(robot, cache_dir):
     files[1].write_bytes(b"garbage")
     calls: list = []
     again = pack_cache.cached_packs(objs, _counting(calls), GeometryPack)
-    assert len(calls) == len(objs) - len(files) + 2
+    assert len(calls) == len(objs) - len(files) + 2 == 2
     for obj, pack in zip(objs, again, strict=True):
         _assert_identical(pack, geometry_pack(obj.geometry))
     calls.clear()
     pack_cache.cached_packs(objs, _counting(calls), GeometryPack)  # the rewritten files read
-    assert len(calls) == len(objs) - len(files)
+    assert calls == []
 
 
 def test_a_file_of_another_layout_is_rebuilt(robot, cache_dir):
@@ -137,3 +139,33 @@ def test_no_file_is_written_when_the_cache_is_off(robot, cache_dir, monkeypatch)
     objs = robot.collision_model.geometryObjects
     packs = pack_cache.cached_packs(objs, geometry_pack, GeometryPack)
     assert len(packs) == len(objs) and not cache_dir.exists()
+
+
+def test_a_primitive_key_follows_its_type_and_exact_parameters(robot):
+    box = next(o for o in robot.collision_model.geometryObjects if isinstance(o.geometry,
+                                                                              coal.Box))
+    key = pack_cache.pack_key(box)
+    assert key is not None and pack_cache.mesh_key(box) is None
+    half = np.array(box.geometry.halfSide, dtype=float)
+    for other in (coal.Box(*(2 * np.nextafter(half, np.inf))),  # one ulp larger
+                  coal.Sphere(float(half[0])), coal.Cylinder(float(half[0]), float(half[1]))):
+        obj = pin.GeometryObject(box.name, box.parentJoint, box.placement, other)
+        assert pack_cache.pack_key(obj) not in (None, key)
+    same = pin.GeometryObject("another", 0, pin.SE3.Identity(), coal.Box(*(2 * half)))
+    assert pack_cache.pack_key(same) == key  # the pack is in the shape's own frame
+    assert pack_cache.pack_key(box, code="another digest") != key
+    assert pack_cache.pack_key(pin.GeometryObject("x", 0, pin.SE3.Identity(),
+                                                  coal.TriangleP(*np.eye(3)))) is None
+
+
+def test_a_planted_pack_of_another_primitive_is_rebuilt_not_read(robot, cache_dir):
+    box = next(o for o in robot.collision_model.geometryObjects if isinstance(o.geometry,
+                                                                              coal.Box))
+    other = pin.GeometryObject("big", 0, pin.SE3.Identity(), coal.Box(1.0, 2.0, 3.0))
+    path = pack_cache.cache_file(pack_cache.KIND, pack_cache.pack_key(box))
+    pack_cache.write_npz(path, {"key": np.array(pack_cache.pack_key(other)),
+                                **pack_cache.encode(geometry_pack(other.geometry))})
+    calls: list = []
+    (pack,) = pack_cache.cached_packs([box], _counting(calls), GeometryPack)
+    assert len(calls) == 1
+    _assert_identical(pack, geometry_pack(box.geometry))

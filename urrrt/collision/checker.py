@@ -1044,7 +1044,7 @@ def robot_geometry_packs(scene) -> list[GeometryPack]:
 
     The robot's own URDF geometries are built once per :class:`Robot` (its meshes' packs
     read from the disk cache, :mod:`urrrt.collision.pack_cache`) and shared by all its
-    scenes; the tool and attached parts (a few primitives) are built per scene.
+    scenes; the tool and attached parts (a few primitives) are read or built per scene.
     """
     robot = scene.robot
     own = _ROBOT_PACKS.get(robot)
@@ -1052,9 +1052,9 @@ def robot_geometry_packs(scene) -> list[GeometryPack]:
         own = cached_packs(robot.collision_model.geometryObjects, geometry_pack, GeometryPack)
         _ROBOT_PACKS[robot] = own
     objs = scene.geom_model.geometryObjects
-    return list(own[: scene.n_robot_geoms]) + [
-        geometry_pack(objs[g].geometry) for g in range(len(own), scene.n_robot_geoms)
-    ]
+    extra = [objs[g] for g in range(len(own), scene.n_robot_geoms)]
+    return list(own[: scene.n_robot_geoms]) + list(
+        cached_packs(extra, geometry_pack, GeometryPack) if extra else ())
 
 
 def _voxel_groups(pts: np.ndarray, voxel: float):

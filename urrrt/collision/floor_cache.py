@@ -37,7 +37,8 @@ import numpy as np
 import pinocchio as pin
 
 from urrrt.cache import cache_file, cache_root, read_npz, write_npz
-from urrrt.collision.pack_cache import mesh_key, source_digest
+from urrrt.collision.pack_cache import f64_bytes as _f64
+from urrrt.collision.pack_cache import mesh_key, primitive_key, source_digest
 
 log = logging.getLogger(__name__)
 
@@ -49,28 +50,12 @@ KIND = "self-pair-floors"
 SOURCES = ("collision/checker.py", "collision/revolve.py", "collision/pairs.py",
            "collision/scene.py", "collision/bvh.py", "collision/pack_cache.py",
            "collision/floor_cache.py", "kinematics/robot.py")
-#: Parameters of coal's primitive shapes, by attribute name.
-PRIMITIVE_FIELDS = ("halfSide", "radius", "halfLength", "radii", "n", "d")
-PRIMITIVES = (coal.Box, coal.Sphere, coal.Cylinder, coal.Capsule, coal.Cone, coal.Ellipsoid,
-              coal.Halfspace, coal.Plane)
-
-
-def _f64(value) -> bytes:
-    return np.ascontiguousarray(np.asarray(value, dtype=np.float64)).tobytes()
 
 
 def shape_key(obj: pin.GeometryObject) -> str | None:
     """A geometry's shape as a key: its mesh key, or a primitive's type and parameters
     (exact float bytes), or None (another shape: not cached)."""
-    key = mesh_key(obj)
-    if key is not None:
-        return key
-    geom = obj.geometry
-    if not isinstance(geom, PRIMITIVES):
-        return None
-    fields = [f"{name}={_f64(getattr(geom, name)).hex()}" for name in PRIMITIVE_FIELDS
-              if hasattr(geom, name)]
-    return "|".join([type(geom).__name__, *fields])
+    return mesh_key(obj) or primitive_key(obj.geometry)
 
 
 def floor_key(model: pin.Model, q_lower: np.ndarray, q_upper: np.ndarray,

@@ -16,8 +16,10 @@ and the loader, and on the code that builds it.  So the key of one mesh is
   copied file keeps its entry, any change of its content gets a new one; hashing the
   5 MB of the Robotiq meshes takes ~10 ms).
 
-Primitive geometries (the ``ee_link`` box, tools) are built in memory: they take
-microseconds.  The file format is an .npz written atomically (:mod:`urrrt.cache`), which
+A primitive geometry (the ``ee_link`` box, a tool) is keyed on the same versions and
+its type and parameters (exact float bytes): building its pack takes microseconds, but
+its hull needs scipy.spatial, whose import costs a fresh process 0.3 s.  The file format
+is an .npz written atomically (:mod:`urrrt.cache`), which
 also stores the key: a file whose key or layout does not match is rebuilt and rewritten.
 Arrays come back with the dtype, shape and bytes they were built with.
 """
@@ -25,7 +27,6 @@ Arrays come back with the dtype, shape and bytes they were built with.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -36,7 +37,7 @@ import numpy as np
 import pinocchio as pin
 import scipy
 
-from urrrt.cache import cache_file, cache_root, file_digest, read_npz, write_npz
+from urrrt.cache import cache_file, cache_root, file_digest, read_npz, sources_digest, write_npz
 from urrrt.collision.bvh import MeshTree
 from urrrt.collision.pieces import MeshPieces
 
@@ -48,6 +49,10 @@ PACK_FORMAT = 1
 KIND = "geometry-packs"
 #: Sources of the code that builds a pack (relative to the ``urrrt`` package).
 BUILDER_SOURCES = ("collision/checker.py", "collision/bvh.py", "collision/pieces.py")
+#: Parameters of coal's primitive shapes, by attribute name.
+PRIMITIVE_FIELDS = ("halfSide", "radius", "halfLength", "radii", "n", "d")
+PRIMITIVES = (coal.Box, coal.Sphere, coal.Cylinder, coal.Capsule, coal.Cone, coal.Ellipsoid,
+              coal.Halfspace, coal.Plane)
 #: The record type of each nested pack field.
 NESTED: dict[str, type] = {"tree": MeshTree, "pieces": MeshPieces}
 
@@ -56,11 +61,7 @@ P = TypeVar("P")
 
 def source_digest(sources: Sequence[str] = BUILDER_SOURCES) -> str:
     """SHA-256 (hex) of the ``sources`` files (relative to the ``urrrt`` package)."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for rel in sources:
-        h.update(rel.encode() + b"\0" + (root / rel).read_bytes() + b"\0")
-    return h.hexdigest()
+    return sources_digest(sources)
 
 
 def mesh_key(obj: pin.GeometryObject, code: str | None = None) -> str | None:
@@ -74,6 +75,33 @@ def mesh_key(obj: pin.GeometryObject, code: str | None = None) -> str | None:
                      f"coal {coal.__version__}", f"numpy {np.__version__}",
                      f"scipy {scipy.__version__}",
                      type(obj.geometry).__name__, scale, file_digest(path)])
+
+
+def primitive_key(geom: Any) -> str | None:
+    """A coal primitive's type and parameters (exact float bytes) as a key, or None for
+    another shape."""
+    if not isinstance(geom, PRIMITIVES):
+        return None
+    fields = [f"{name}={f64_bytes(getattr(geom, name)).hex()}" for name in PRIMITIVE_FIELDS
+              if hasattr(geom, name)]
+    return "|".join([type(geom).__name__, *fields])
+
+
+def pack_key(obj: pin.GeometryObject, code: str | None = None) -> str | None:
+    """The cache key of a robot geometry's pack: its :func:`mesh_key`, or for a primitive
+    the same versions with its :func:`primitive_key`; None for another shape."""
+    key = mesh_key(obj, code)
+    shape = primitive_key(obj.geometry)
+    if key is not None or shape is None:
+        return key
+    return "|".join([f"pack format {PACK_FORMAT}", code or source_digest(),
+                     f"coal {coal.__version__}", f"numpy {np.__version__}",
+                     f"scipy {scipy.__version__}", shape])
+
+
+def f64_bytes(value: Any) -> bytes:
+    """The bytes of ``value`` as contiguous float64 (exact, for keys)."""
+    return np.ascontiguousarray(np.asarray(value, dtype=np.float64)).tobytes()
 
 
 def _fields(record: Any) -> tuple[str, ...]:
@@ -124,7 +152,7 @@ def cached_packs(objs: Sequence[pin.GeometryObject], build: Callable[[Any], P],
     if cache_root() is None:
         return tuple(build(obj.geometry) for obj in objs)
     code = source_digest()
-    return tuple(_cached_pack(obj, mesh_key(obj, code), build, pack_type) for obj in objs)
+    return tuple(_cached_pack(obj, pack_key(obj, code), build, pack_type) for obj in objs)
 
 
 def _cached_pack(obj: pin.GeometryObject, key: str | None, build: Callable[[Any], P],
