@@ -339,3 +339,32 @@ def test_mesh_with_no_triangles_is_refused(tmp_path):
     empty.write_bytes(b"\0" * 80 + (0).to_bytes(4, "little"))  # binary STL, 0 triangles
     with pytest.raises(SceneError, match=r"mesh 'm'.*empty\.stl"):
         Mesh("m", empty).geometry()
+
+
+def test_scenes_of_one_robot_share_its_packed_trees_and_boxes_bit_for_bit(robot):
+    """The robot part of a scene's mesh-tree pack and of its local boxes is joined once per
+    Robot; every scene gets exactly what a pack from scratch gives, the tool's part its own."""
+    from urrrt.collision import bvh
+    from urrrt.collision.checker import robot_geometry_packs
+    from urrrt.collision.pairs import local_boxes
+
+    a = Scene(robot, [Box("a", (0.4, 0.2, 0.3), (0.1, 0.1, 0.1))])
+    b = Scene(robot, [Sphere("b", (0.3, -0.3, 0.4), 0.05), Cylinder("c", (-0.4, 0, 0.2), 0.05,
+                                                                     0.3)],
+              tool=Tool(Cylinder("gripper", (0, 0, 0.06), 0.04, 0.12)))
+    for scene in (a, b):
+        pack = scene.checker.model.bvh
+        trees = [gp.tree for gp in robot_geometry_packs(scene)]
+        fresh, roots = bvh._pack_trees([t for t in trees if t is not None])
+        for name, arr in fresh.items():
+            got = getattr(pack, name)
+            assert got.dtype == arr.dtype and np.array_equal(got, arr), name
+        assert pack.geom_root.tolist() == [roots.pop(0) if t is not None else -1
+                                           for t in trees]
+        assert roots == [] and pack.geom_root[-1] == -1  # the ee_link box, the tool: none
+        c, h = local_boxes([o.geometry for o in scene.geom_model.geometryObjects])
+        assert np.array_equal(scene._boxes[0], c) and np.array_equal(scene._boxes[1], h)
+        assert len(c) == scene.n_robot_geoms
+    assert a.checker.model.bvh.tri is b.checker.model.bvh.tri  # joined once
+    assert np.isinf(b._boxes[1]).sum() == 0 and not np.array_equal(a._boxes[1][-1],
+                                                                   b._boxes[1][-1])

@@ -14,6 +14,7 @@ farthest of them.  Lengths are m.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -151,18 +152,15 @@ def pack_bvh(scene, slots: dict[int, tuple[int, int]],
             once per robot (:func:`urrrt.collision.checker.robot_geometry_packs`).
     """
     objs = scene.geometry_objects
-    trees: list[MeshTree] = []
-    roots = []
-    n_nodes = n_tri = 0
-    for own in geom_trees:
-        if own is None or len(own.tri) == 0:
-            roots.append(-1)
-            continue
-        tree = own.shifted(n_nodes, n_tri)
-        n_nodes += len(tree.radius)
-        n_tri += len(tree.tri)
-        roots.append(n_nodes - 1)
-        trees.append(tree)
+    meshes = tuple(t for t in geom_trees if t is not None and len(t.tri))
+    packed = _PACKED_TREES.get(scene.robot)
+    if packed is None or not _same_trees(packed[0], meshes):
+        packed = (meshes, _pack_trees(meshes))
+        _PACKED_TREES[scene.robot] = packed
+    nodes, roots = packed[1]
+    it = iter(roots)
+    geom_root = np.array([next(it) if t is not None and len(t.tri) else -1 for t in geom_trees],
+                         dtype=np.int64)
     n_boxes = sum(1 for kind, _ in slots.values() if kind == kn.PAIR_BOX)
     shape = np.full(n_boxes, kn.SHAPE_BOUNDED, dtype=np.int64)
     cyl = np.zeros((n_boxes, 2))
@@ -175,21 +173,45 @@ def pack_bvh(scene, slots: dict[int, tuple[int, int]],
         elif isinstance(geo, coal.Cylinder):
             shape[slot] = kn.SHAPE_CYLINDER
             cyl[slot] = (geo.radius, geo.halfLength)
+    return kn.BvhPack(**nodes, geom_root=geom_root, box_shape=shape, box_cyl=cyl)
+
+
+#: Per Robot, the mesh trees of its last scene and their packed node arrays: every scene
+#: of a robot has the same mesh trees (its own, built once per Robot:
+#: :func:`urrrt.collision.checker.robot_geometry_packs`; a tool is a primitive), so the
+#: 7 MB of the Robotiq UR5's nodes and triangles are joined once, not per scene.  The
+#: kernels only read them.
+_PACKED_TREES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _same_trees(a: Sequence[MeshTree], b: Sequence[MeshTree]) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
+
+
+def _pack_trees(meshes: Sequence[MeshTree]) -> tuple[dict[str, np.ndarray], list[int]]:
+    """The node and triangle arrays of :class:`~urrrt.collision.kernels.BvhPack` for the
+    trees ``meshes``, one after the other, and each tree's root node there."""
+    trees: list[MeshTree] = []
+    roots = []
+    n_nodes = n_tri = 0
+    for own in meshes:
+        tree = own.shifted(n_nodes, n_tri)
+        n_nodes += len(tree.radius)
+        n_tri += len(tree.tri)
+        roots.append(n_nodes - 1)
+        trees.append(tree)
     i64 = np.int64
 
     def cat(name: str, empty: np.ndarray) -> np.ndarray:
         parts = [getattr(t, name) for t in trees]
         return np.ascontiguousarray(np.concatenate(parts)) if parts else empty
 
-    return kn.BvhPack(
-        node_c=cat("center", np.zeros((0, 3))),
-        node_r=cat("radius", np.zeros(0)),
-        node_left=cat("left", np.zeros(0, dtype=i64)).astype(i64),
-        node_right=cat("right", np.zeros(0, dtype=i64)).astype(i64),
-        node_start=cat("start", np.zeros(0, dtype=i64)).astype(i64),
-        node_count=cat("count", np.zeros(0, dtype=i64)).astype(i64),
-        tri=cat("tri", np.zeros((0, 3, 3))),
-        geom_root=np.array(roots, dtype=i64),
-        box_shape=shape,
-        box_cyl=cyl,
-    )
+    return {
+        "node_c": cat("center", np.zeros((0, 3))),
+        "node_r": cat("radius", np.zeros(0)),
+        "node_left": cat("left", np.zeros(0, dtype=i64)).astype(i64),
+        "node_right": cat("right", np.zeros(0, dtype=i64)).astype(i64),
+        "node_start": cat("start", np.zeros(0, dtype=i64)).astype(i64),
+        "node_count": cat("count", np.zeros(0, dtype=i64)).astype(i64),
+        "tri": cat("tri", np.zeros((0, 3, 3))),
+    }, roots

@@ -28,6 +28,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from urrrt.errors import InvalidArgument
+
 #: Every bounding box is grown by this much, m, so that rounding can only add candidates.
 AABB_SLACK = 1e-6
 
@@ -122,6 +124,13 @@ def _poses(center: np.ndarray, rpy: np.ndarray) -> np.ndarray:
     return T
 
 
+def local_boxes(geoms: Sequence) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`local_box` of each coal geometry: centres (G, 3) and half extents (G, 3), m."""
+    boxes = [local_box(g) for g in geoms]
+    return (np.array([c for c, _ in boxes]).reshape(-1, 3),
+            np.array([h for _, h in boxes]).reshape(-1, 3))
+
+
 def local_box(geom) -> tuple[np.ndarray, np.ndarray]:
     """Centre (3,) and half extents (3,) m of a box around a coal geometry in its frame
     (infinite half extents for a geometry it does not know: such a box meets everything)."""
@@ -201,11 +210,17 @@ class PairQueries:
     Args:
         model: the robot's pinocchio model.  gm: its GeometryModel (robot geometries and
             self pairs).  obstacles, table: the scene's.  padding: the security margin
-            of the robot-obstacle pairs, m (self pairs are unpadded).
+            of the robot-obstacle pairs, m (self pairs are unpadded).  boxes: the
+            :func:`local_boxes` of gm's geometries when the caller has them (a scene
+            keeps them for all its queries), else computed here.
+
+    Raises:
+        InvalidArgument: ``boxes`` are not one per geometry of gm.
     """
 
     def __init__(self, model: pin.Model, gm: pin.GeometryModel, obstacles: ObstacleGeometry,
-                 table: PairTable, padding: float) -> None:
+                 table: PairTable, padding: float,
+                 boxes: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.model, self.gm, self.obstacles, self.table = model, gm, obstacles, table
         self.padding = float(padding)
         self.data = model.createData()
@@ -219,9 +234,10 @@ class PairQueries:
         self._creq.security_margin = self.padding
         self._dreq = coal.DistanceRequest()
         self._geoms = [obj.geometry for obj in gm.geometryObjects]
-        boxes = [local_box(g) for g in self._geoms]
-        self._c_local = np.array([c for c, _ in boxes]).reshape(-1, 3)
-        self._h_local = np.array([h for _, h in boxes]).reshape(-1, 3)
+        self._c_local, self._h_local = boxes if boxes is not None else local_boxes(self._geoms)
+        if self._c_local.shape != (len(self._geoms), 3):
+            raise InvalidArgument(f"boxes: {self._c_local.shape[0]} local boxes for "
+                                  f"{len(self._geoms)} robot geometries")
         self._tf: list[coal.Transform3s | None] = [None] * len(self._geoms)
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         # The half-space obstacles (a floor) as world planes n . x <= d: their boxes are

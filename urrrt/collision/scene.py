@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import weakref
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -34,6 +35,7 @@ from urrrt.collision.pairs import (
     Pair,
     PairQueries,
     PairTable,
+    local_boxes,
     obstacle_geometry,
     pair_table,
     world_box,
@@ -44,6 +46,10 @@ from urrrt.kinematics.robot import Robot
 from urrrt.transforms import rigid_inverse, xyz_rpy_from_pose
 
 log = logging.getLogger(__name__)
+
+#: Per Robot, the local boxes of its own collision geometries (Scene._local_boxes), built
+#: on first use and kept while the Robot lives (a Robot is read-only: never stale).
+_ROBOT_BOXES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 #: The safety margin (m) urrrt plans with unless a config, a bench run or the caller says
@@ -183,6 +189,7 @@ class Scene:
     _names: tuple[str, ...] = field(init=False, repr=False)
     _pairs: list = field(init=False, repr=False)
     _queries: PairQueries = field(init=False, repr=False)
+    _boxes: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
     _checker: list = field(init=False, repr=False)
     _unpadded: list = field(init=False, repr=False)
 
@@ -210,6 +217,7 @@ class Scene:
                                                           self._obstacle_pair_mask(robot_names)))
         object.__setattr__(self, "_names", tuple(robot_names) + tuple(o.name for o in obstacles))
         object.__setattr__(self, "_pairs", [])
+        object.__setattr__(self, "_boxes", self._local_boxes())
         self._init_queries()
         # The base never moves: an obstacle touching it makes every configuration invalid.
         base_hits = self._fixed_contacts()
@@ -243,6 +251,18 @@ class Scene:
             n_robot += 1
         return gm, n_robot
 
+    def _local_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`~urrrt.collision.pairs.local_boxes` of ``geom_model``'s geometries: the
+        robot's own computed once per Robot (its meshes do not change), the tool's and
+        the attached parts' per scene."""
+        own = _ROBOT_BOXES.get(self.robot)
+        if own is None:
+            own = local_boxes([o.geometry for o in self.robot.collision_model.geometryObjects])
+            _ROBOT_BOXES[self.robot] = own
+        objs = self.geom_model.geometryObjects
+        extra = local_boxes([objs[g].geometry for g in range(len(own[0]), len(objs))])
+        return np.concatenate([own[0], extra[0]]), np.concatenate([own[1], extra[1]])
+
     def _obstacle_pair_mask(self, robot_names: list[str]) -> np.ndarray:
         """(n_robot, n_obstacles) bool: the robot-obstacle pairs checked.
 
@@ -273,7 +293,7 @@ class Scene:
         """A new exact query workspace on this scene's pairs (its own pinocchio and coal
         buffers), with this scene's padding."""
         return PairQueries(self.robot.model, self.geom_model, self.obstacle_geometry,
-                           self.pair_table, self.padding)
+                           self.pair_table, self.padding, self._boxes)
 
     # --------------------------------------------------------------- helpers
     @property
@@ -337,7 +357,8 @@ class Scene:
         other = object.__new__(Scene)
         for f in dataclasses.fields(self):
             if f.name in ("robot", "obstacles", "tool", "allowed", "attached", "geom_model",
-                          "n_robot_geoms", "obstacle_geometry", "pair_table", "_names", "_pairs"):
+                          "n_robot_geoms", "obstacle_geometry", "pair_table", "_names", "_pairs",
+                          "_boxes"):
                 object.__setattr__(other, f.name, getattr(self, f.name))
         object.__setattr__(other, "padding", _checked_padding(padding))
         other._init_queries()
