@@ -200,6 +200,10 @@ def test_smoke_run_urrrt(tmp_path):
     times = sorted(float(r["plan_time_s"]) for r in rows)
     assert overall["median_ms"] == pytest.approx(times[1] * 1e3, rel=1e-4)
     assert summary["ratio"] is None and summary["invalid_paths"] == []
+    scenes = summary["meta"]["scene_time_s"]  # one build per problem, as each row says
+    assert scenes == pytest.approx([float(r["scene_time_s"]) for r in rows], rel=1e-5)
+    assert (f"scene build (Scene + motion checker): first {scenes[0]:.3f} s, median "
+            f"{np.median(scenes):.3f} s of 3") in (tmp_path / "summary.md").read_text()
 
 
 def test_ompl_baseline_smoke(tmp_path):

@@ -315,6 +315,7 @@ def run_bench(
             "padding_m": padding, "padding_note": _padding_note(problems, padding),
             "validation_step_rad": DENSE_STEP, "n_problems": len(problems),
             "load_time_s": robots.load_times(), "warmup_s": warmup_s,
+            "scene_time_s": [item[4] for item in prepared],
         }
         summary = summarise(rows, meta)
         atomic_write(out.path("summary.json"),

@@ -79,6 +79,15 @@ def _ratio(ours: dict, base: dict) -> dict:
     }
 
 
+def _scene_line(times_s: Sequence[float]) -> str:
+    """The scene builds of a run (s, one per problem, in order): the first one (it loads
+    the collision kernels) and the median of all."""
+    if not len(times_s):
+        return "scene build: -"
+    return (f"scene build (Scene + motion checker): first {times_s[0]:.3f} s, median "
+            f"{float(np.median(times_s)):.3f} s of {len(times_s)}")
+
+
 def summarise(rows: Sequence[dict], meta: dict) -> dict:
     """Summary of benchmark rows (see the module docstring).
 
@@ -188,7 +197,8 @@ def format_summary(summary: dict) -> str:
             )
     load = ", ".join(f"{k} {v:.3f} s" for k, v in meta.get("load_time_s", {}).items())
     warmup = _fmt(meta.get("warmup_s") or float("nan"), 3)
-    lines += ["", f"Robot load: {load or '-'}; warm-up run (untimed): {warmup} s."]
+    lines += ["", f"Robot load: {load or '-'}; {_scene_line(meta.get('scene_time_s', []))}; "
+              f"warm-up run (untimed): {warmup} s."]
     if summary["invalid_paths"]:
         lines += ["", f"**{len(summary['invalid_paths'])} returned urrrt path(s) are INVALID:**"]
         lines += [f"- {item}" for item in summary["invalid_paths"]]
