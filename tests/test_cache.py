@@ -6,8 +6,18 @@ import threading
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from urrrt.cache import cache_file, cache_root, file_digest, read_npz, write_npz
+from urrrt.cache import (
+    BLOB_ALIGN,
+    cache_file,
+    cache_root,
+    file_digest,
+    join_arrays,
+    read_npz,
+    split_arrays,
+    write_npz,
+)
 
 
 def test_the_cache_folder_follows_the_environment(monkeypatch, tmp_path):
@@ -83,3 +93,38 @@ def test_file_digest_is_the_content(tmp_path):
     assert file_digest(a) == file_digest(b)
     b.write_bytes(b"mesh!")
     assert file_digest(a) != file_digest(b)
+
+
+def test_joined_arrays_come_back_as_they_were_built(tmp_path):
+    """Through an .npz file: same names, dtypes, shapes and bytes, and arrays numba takes
+    as the originals (C-contiguous, aligned, writable)."""
+    rng = np.random.default_rng(5)
+    arrays = {
+        "f": rng.normal(size=(7, 3)), "i": rng.integers(-9, 9, size=13),
+        "tri": rng.normal(size=(5, 3, 3)), "b": rng.random(3) > 0.5,
+        "one:float": np.array(0.25), "empty": np.zeros((0, 3)), "odd": np.arange(3, dtype=np.int8),
+        "strided": rng.normal(size=(6, 4))[:, ::2], "i32": np.arange(5, dtype=np.int32),
+    }
+    path = tmp_path / "blob.npz"
+    write_npz(path, {"key": np.array("k"), **join_arrays(arrays)})
+    stored = read_npz(path)
+    assert set(stored) == {"key", "layout", "blob"}
+    back = split_arrays(stored)
+    assert list(back) == list(arrays)
+    for name, arr in arrays.items():
+        got = back[name]
+        assert (got.dtype, got.shape) == (arr.dtype, arr.shape), name
+        assert got.tobytes() == np.ascontiguousarray(arr).tobytes(), name
+        assert got.flags.c_contiguous and got.flags.aligned and got.flags.writeable, name
+        assert got.ctypes.data % 8 == 0
+
+
+def test_a_blob_that_does_not_hold_its_layout_is_refused():
+    joined = join_arrays({"a": np.arange(10.0), "b": np.arange(4)})
+    with pytest.raises(ValueError):
+        split_arrays({"layout": joined["layout"], "blob": joined["blob"][:-8]})
+    with pytest.raises(ValueError):
+        split_arrays({"layout": joined["layout"], "blob": joined["blob"].view(np.int64)})
+    with pytest.raises(KeyError):
+        split_arrays({"blob": joined["blob"]})
+    assert BLOB_ALIGN % 8 == 0

@@ -49,6 +49,7 @@ def _assert_identical(a: GeometryPack, b: GeometryPack) -> None:
             assert isinstance(vb, np.ndarray), name
             assert (va.dtype, va.shape) == (vb.dtype, vb.shape), name
             assert va.tobytes() == vb.tobytes(), name
+            assert vb.flags.c_contiguous and vb.flags.aligned, name  # numba's array type
         else:
             assert type(va) is type(vb) and va == vb, name
 

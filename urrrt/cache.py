@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import logging
 import os
 import uuid
@@ -99,3 +100,53 @@ def sources_digest(sources: Sequence[str]) -> str:
     for rel in sources:
         h.update(rel.encode() + b"\0" + (root / rel).read_bytes() + b"\0")
     return h.hexdigest()
+
+
+#: Byte alignment of each array in a :func:`join_arrays` blob (a cache line).
+BLOB_ALIGN = 64
+
+
+def join_arrays(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``arrays`` as two: ``blob``, their bytes one after the other (each at a multiple of
+    :data:`BLOB_ALIGN`), and ``layout``, a JSON list of (name, dtype, shape, offset).
+
+    An .npz pays ~0.3 ms per member to read (0.15 s for the 454 arrays of the MBM robot's
+    packs) and little per byte; :func:`split_arrays` turns the two back into views.
+    """
+    layout = []
+    parts = []
+    offset = 0
+    for name, value in arrays.items():
+        arr = np.asarray(value)
+        if not arr.flags.c_contiguous:  # (np.ascontiguousarray would make a 0-d array 1-d)
+            arr = arr.copy(order="C")
+        pad = -offset % BLOB_ALIGN
+        parts.append(np.zeros(pad, dtype=np.uint8))
+        offset += pad
+        layout.append([name, arr.dtype.str, list(arr.shape), offset])
+        raw = arr.reshape(-1).view(np.uint8)
+        parts.append(raw)
+        offset += raw.size
+    blob = np.concatenate(parts) if parts else np.zeros(0, dtype=np.uint8)
+    return {"layout": np.array(json.dumps(layout)), "blob": blob}
+
+
+def split_arrays(stored: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The arrays of :func:`join_arrays`, with their dtype, shape and bytes: C-contiguous,
+    aligned, writable views into the blob.
+
+    Raises:
+        KeyError, ValueError, TypeError: ``stored`` is not a :func:`join_arrays` result
+            (another layout, a damaged file).
+    """
+    blob = stored["blob"]
+    if blob.dtype != np.uint8 or blob.ndim != 1:
+        raise ValueError(f"blob of dtype {blob.dtype} and shape {blob.shape}")
+    out = {}
+    for name, dtype, shape, offset in json.loads(str(stored["layout"])):
+        dt = np.dtype(dtype)
+        size = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
+        if offset % BLOB_ALIGN or offset + size > blob.size:
+            raise ValueError(f"array {name!r} at {offset} + {size} outside the blob")
+        out[name] = blob[offset: offset + size].view(dt).reshape(shape)
+    return out

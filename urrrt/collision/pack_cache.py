@@ -21,7 +21,9 @@ its type and parameters (exact float bytes): building its pack takes microsecond
 its hull needs scipy.spatial, whose import costs a fresh process 0.3 s.  The file format
 is an .npz written atomically (:mod:`urrrt.cache`), which
 also stores the key: a file whose key or layout does not match is rebuilt and rewritten.
-Arrays come back with the dtype, shape and bytes they were built with.
+A pack's arrays are stored as one blob and its layout (:func:`urrrt.cache.join_arrays`:
+reading 25 .npz members per pack cost the MBM robot 0.15 s); they come back with the
+dtype, shape and bytes they were built with.
 """
 
 from __future__ import annotations
@@ -37,14 +39,23 @@ import numpy as np
 import pinocchio as pin
 import scipy
 
-from urrrt.cache import cache_file, cache_root, file_digest, read_npz, sources_digest, write_npz
+from urrrt.cache import (
+    cache_file,
+    cache_root,
+    file_digest,
+    join_arrays,
+    read_npz,
+    sources_digest,
+    split_arrays,
+    write_npz,
+)
 from urrrt.collision.bvh import MeshTree
 from urrrt.collision.pieces import MeshPieces
 
 log = logging.getLogger(__name__)
 
 #: Layout version of a stored pack, part of every key.
-PACK_FORMAT = 1
+PACK_FORMAT = 2
 #: Cache folder (under the cache root) of the mesh packs.
 KIND = "geometry-packs"
 #: Sources of the code that builds a pack (relative to the ``urrrt`` package).
@@ -162,10 +173,10 @@ def _cached_pack(obj: pin.GeometryObject, key: str | None, build: Callable[[Any]
     if stored is not None:
         try:
             if str(stored.pop("key")) == key:
-                return decode(stored, pack_type)
+                return decode(split_arrays(stored), pack_type)
         except (KeyError, TypeError, ValueError) as exc:
             log.debug("geometry pack cache %s has another layout: %s", path, exc)
     pack = build(obj.geometry)
     if path is not None:
-        write_npz(path, {"key": np.array(key), **encode(pack)})
+        write_npz(path, {"key": np.array(key), **join_arrays(encode(pack))})
     return pack
