@@ -42,6 +42,16 @@ def _builder(prepared, calls):
     return build
 
 
+def _with_copied_mesh(prepared, folder):
+    """``prepared`` with its first collision mesh read from a copy in ``folder``."""
+    src = prepared.collision_meshes[0]
+    mesh = folder / ("copy" + "".join(src.rpartition(".")[1:]))
+    shutil.copyfile(src, mesh)
+    moved = dataclasses.replace(prepared, xml=prepared.xml.replace(src, str(mesh)),
+                                collision_meshes=(str(mesh), *prepared.collision_meshes[1:]))
+    return moved, mesh
+
+
 def _no_build(*args, **kwargs):
     raise AssertionError("the collision geometry was rebuilt although the cache holds it")
 
@@ -126,11 +136,7 @@ def test_every_input_changes_the_key(tmp_path):
     longer = prepared.xml.replace("<robot ", "<robot urrrt_test=\"1\" ", 1)
     assert model_cache.geometry_key(dataclasses.replace(prepared, xml=longer)) != key
     # a copied mesh: its own path, then its content, not its timestamp, is in the key
-    src = prepared.collision_meshes[0]
-    mesh = tmp_path / ("copy" + "".join(src.rpartition(".")[1:]))
-    shutil.copyfile(src, mesh)
-    moved = dataclasses.replace(prepared, xml=prepared.xml.replace(src, str(mesh)),
-                                collision_meshes=(str(mesh), *prepared.collision_meshes[1:]))
+    moved, mesh = _with_copied_mesh(prepared, tmp_path)
     moved_key = model_cache.geometry_key(moved)
     assert moved_key != key
     mesh.touch()
@@ -213,3 +219,16 @@ def test_no_file_is_written_when_the_cache_is_off(cache_dir, monkeypatch):
     calls: list = []
     model_cache.cached_geometry(prepared, _builder(prepared, calls))
     assert len(calls) == 1 and not cache_dir.exists()
+
+
+def test_a_mesh_changed_while_it_is_read_is_not_stored(cache_dir, tmp_path):
+    prepared = _prepared("ur5")
+    moved, mesh = _with_copied_mesh(prepared, tmp_path)
+    build = _builder(moved, [])
+
+    def build_then_edit():
+        geom = build()
+        mesh.write_bytes(mesh.read_bytes() + b"\n")  # after the key was taken
+        return geom
+    model_cache.cached_geometry(moved, build_then_edit)
+    assert not cache_dir.exists() or not list(cache_dir.iterdir())

@@ -25,7 +25,9 @@ own (the key's SHA-1 and a random suffix, never reused), written first, and then
 atomically (:mod:`urrrt.cache`), an .npz that holds the key and that name.  A reader takes
 the model only from the file an .npz of its own key names; an .npz of another key, a
 missing or unreadable file is rebuilt and rewritten (older models of the key are then
-deleted).  ``URRRT_NO_CACHE=1`` builds in memory.  The Robotiq UR5 entry is 57 MB.
+deleted); a model is stored only if the key taken again after the build is the same (a mesh
+rewritten while Pinocchio read it).  ``URRRT_NO_CACHE=1`` builds in memory.  The Robotiq
+UR5 entry is 57 MB.
 """
 
 from __future__ import annotations
@@ -100,7 +102,12 @@ def cached_geometry(prepared: PreparedURDF,
         if geom is not None:
             return geom
     geom = build()
-    _write(index, key, geom)
+    try:
+        unchanged = geometry_key(prepared) == key
+    except OSError:
+        unchanged = False
+    if unchanged:  # a mesh rewritten while it was read is not stored under its old digest
+        _write(index, key, geom)
     return geom
 
 
