@@ -47,7 +47,7 @@ TRIANGLE_BUDGET = 1500
 STACK_DEPTH = 64
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def cylinder_support(d, c, R, radius, half_len, out):
     """Support point (into out (3,)) in direction d (3,) of the cylinder of centre c (3,),
     rotation R (3, 3) (axis = its z column), radius and half length (m)."""
@@ -62,7 +62,7 @@ def cylinder_support(d, c, R, radius, half_len, out):
         out[r] = c[r] + R[r, 0] * sx + R[r, 1] * sy + R[r, 2] * sz
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def core_support(shape, d, c, R, half, cyl, out):
     """Support point (into out (3,)) in direction d (3,) of an obstacle core: the box
     (c, R, half) or, for SHAPE_CYLINDER, the cylinder of radius, half length ``cyl`` (2,)
@@ -73,7 +73,7 @@ def core_support(shape, d, c, R, half, cyl, out):
         box_support_point(d, c, R, half, out)
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, idx):
     """Lower and upper bound (m) of the distance between the triangle tw (3, 3) (world
     corners) and a core (see :func:`core_support`).
@@ -138,7 +138,7 @@ def _budget_out(best, stack_lb, sp, stats, tests):
     return best
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def world_triangle(R, t, tri, k, out):
     """out (3, 3): the corners of triangle k of ``tri`` (T, 3, 3) placed at pose (R, t)."""
     for j in range(3):

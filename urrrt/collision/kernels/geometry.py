@@ -8,10 +8,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.layout import JIT, JIT_INLINE
+from urrrt.collision.kernels.layout import JIT
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def rot_axis(axis, angle):
     """(3, 3) rotation by angle (rad) about a unit axis (3,)."""
     c = np.cos(angle)
@@ -87,14 +87,14 @@ def geom_poses(q, robot, gR, gt, ax, ap):
                 )
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def to_world(R, t, v, out):
     """out (3,) = R v + t: point v (3,) of a frame with pose (R, t) in the world."""
     for r in range(3):
         out[r] = t[r] + R[r, 0] * v[0] + R[r, 1] * v[1] + R[r, 2] * v[2]
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def box_sdist(p, c, R, half):
     """Signed distance (m) of point p (3,) to a box (centre c, rotation R, half extents)."""
     d0 = p[0] - c[0]
@@ -114,7 +114,7 @@ def box_sdist(p, c, R, half):
     return inside
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def box_closest_dir(p, c, R, half, u):
     """Unit direction u (3,) from the box's closest point towards p (face normal if inside)."""
     loc = np.empty(3)
@@ -142,7 +142,7 @@ def box_closest_dir(p, c, R, half, u):
         u[r] = (R[r, 0] * diff[0] + R[r, 1] * diff[1] + R[r, 2] * diff[2]) / n
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def min_proj(R, t, verts, start, count, u, best_v):
     """min (m) over the vertices verts[start : start + count] (their frame at pose (R, t))
     of u . v in the world, for a unit direction u (3,); that vertex (world) into best_v."""

@@ -11,13 +11,13 @@ import numba
 import numpy as np
 
 from urrrt.collision.kernels.geometry import to_world
-from urrrt.collision.kernels.layout import JIT, JIT_INLINE, PAIR_SELF
+from urrrt.collision.kernels.layout import JIT, PAIR_SELF
 
 #: GJK stops when its lower bound is within this of the upper bound, m.
 GJK_TOL = 1e-3
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def hull_support(R, t, hulls, g, d, out, warm):
     """Support point (world, into out (3,)) of geometry g's hull in direction d (3,), the
     hull placed at pose (R, t); returns its vertex index in ``hulls.v``.
@@ -47,7 +47,7 @@ def hull_support(R, t, hulls, g, d, out, warm):
     return ib
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def box_support_point(d, c, R, half, out):
     """Support point of a box in direction d (3,)."""
     for r in range(3):
@@ -58,7 +58,7 @@ def box_support_point(d, c, R, half, out):
             out[r] += sgn * half[k] * R[r, k]
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def closest_on_simplex(W, n, lam, out, idx, D, G, rhs, mu, pt):
     """Closest point to the origin of conv(W[:n]) (n <= 4) into out (3,); sets lam (4,).
 
@@ -148,7 +148,7 @@ def closest_on_simplex(W, n, lam, out, idx, D, G, rhs, mu, pt):
                 lam[idx[c + 1]] = mu[c]
 
 
-@numba.njit(**JIT_INLINE)
+@numba.njit(**JIT)
 def simplex_add(W, n, w, lam, v, idx, D, G, rhs, mu, pt):
     """Add the support point w (3,) to the simplex W[:n], move v (3,) to the closest point
     of its hull to the origin, and keep only the points that support it; returns the new

@@ -40,11 +40,7 @@ class JitOptions(TypedDict, total=False):
 JIT: JitOptions = {"cache": True, "fastmath": False, "nogil": True}
 #: Options of the kernels that take a whole Model or Workspace below the entry points:
 #: numba passes every array of a structure as separate arguments (hundreds of them), so
-#: these are inlined into their callers (a call would cost more than their work).  Also
-#: of the small helpers called in the inner loops (support points, the simplex, a
-#: triangle's GJK, point transforms and box distances): a call to a compiled function
-#: increfs and decrefs each array it passes on, atomic operations that took 46 % of the
-#: compiled samples of a bookshelf plan (``perf``) before these were inlined.
+#: these are inlined into their callers (a call would cost more than their work).
 JIT_INLINE: JitOptions = {**JIT, "inline": "always"}
 
 # ------------------------------------------------------------------- verdicts
