@@ -17,6 +17,7 @@ from independent import build_truth, dense_free
 
 from urrrt.collision.kernels import search as ks
 from urrrt.collision.scene import Scene
+from urrrt.errors import UrrrtError
 from urrrt.io.problems import load_problem
 from urrrt.kinematics.robot import Robot
 from urrrt.planning import compiled
@@ -157,10 +158,10 @@ def test_progress_reports_the_search_as_it_grows(robot):
     assert all(1 <= d["tree_sizes"][0] <= res.tree_sizes[0] for d in seen)
     # with restarts the iterations count every round's samples; the trees start again
     seen.clear()
-    # (local_bias pinned: with these draws the start tree has grown past the size the
-    # new round's reaches by its first report, which shows the restart)
+    # (local_bias and dd_radius pinned: with these draws the start tree has grown past
+    # the size the new round's reaches by its first report, which shows the restart)
     rounds = PlannerSettings(max_iter=700, restart_iterations=250, time_limit_s=60.0,
-                             local_bias=0.5)
+                             local_bias=0.5, dd_radius=0.0)
     res = plan(scene, problem.start, problem.goal, rounds, rng=0, progress=seen.append)
     assert res.status is PlanStatus.MAX_ITER and res.iterations == 700  # rounds 250 + 450
     its = [d["iterations"] for d in seen]
@@ -168,3 +169,32 @@ def test_progress_reports_the_search_as_it_grows(robot):
     # the second round's trees started again from the roots
     assert any(b["tree_sizes"][0] < a["tree_sizes"][0]
                for a, b in zip(seen[:-1], seen[1:], strict=True))
+
+
+def test_dynamic_domain_rejects_only_samples_beyond_a_blocked_nodes_radius(robot):
+    problem, scene = problem_scene(robot, "slot/slot-1-000015.json", padding=0.01)
+
+    def run(dd_radius: float):
+        seen: list[dict] = []
+        res = compiled_rrt_connect(scene.checker, problem.start, problem.goal[None],
+                                   step_size=2.0, max_iter=1000, time_limit_s=60.0,
+                                   rng=np.random.default_rng(3), local_bias=0.75,
+                                   local_sigma=0.5, dd_radius=dd_radius,
+                                   progress=seen.append)
+        return res, seen
+
+    off, seen_off = run(0.0)
+    # a radius beyond the joint box's diagonal rejects nothing: the same course as off
+    huge, seen_huge = run(10.0 * float(np.linalg.norm(robot.q_upper - robot.q_lower)))
+    assert (off.iterations, off.tree_sizes) == (huge.iterations, huge.tree_sizes)
+    assert off.path is None or np.array_equal(off.path, huge.path)
+    assert all(d["dd_rejected"] == 0 for d in seen_off + seen_huge)
+    # a small one rejects uniform samples (no edge is checked for them); the edges
+    # kept are still the certified ones
+    small, seen_small = run(0.3)
+    assert seen_small and seen_small[-1]["dd_rejected"] > 0
+    if small.path is not None:
+        assert all(scene.checker.check_motion(a, b)
+                   for a, b in zip(small.path[:-1], small.path[1:], strict=True))
+    with pytest.raises(UrrrtError, match="dd_radius"):
+        PlannerSettings(dd_radius=-1.0)

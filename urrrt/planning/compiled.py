@@ -66,6 +66,7 @@ def compiled_rrt_connect(
     bridge_bias: float = 0.0,
     bridge_sigma: float = 0.3,
     bridge_tries: int = 4,
+    dd_radius: float = 0.0,
 ) -> TreeResult:
     """Grow one tree from ``start`` and one from every goal until they connect.
 
@@ -77,12 +78,15 @@ def compiled_rrt_connect(
         step_size, max_iter, time_limit_s, progress, local_bias, local_sigma,
             max_nodes: as :func:`urrrt.planning.rrt_connect.rrt_connect`; the clock is
             read (and ``progress`` called) after at most :data:`CHECKS_PER_CALL` edge
-            checks, and after every edge coal had to finish.
+            checks, and after every edge coal had to finish; ``progress`` also gets
+            ``dd_rejected``, the samples the dynamic domain rejected so far.
         rng: seeds the kernel's random stream (one draw), so a run replays from it.
         use_coal: False counts an edge the bounds cannot decide as blocked (exact,
             less complete) instead of asking coal.
         bridge_bias, bridge_sigma, bridge_tries: bridge-test sampling for narrow
             passages (see :class:`urrrt.collision.kernels.search.SearchParams`).
+        dd_radius: the dynamic domain's radius, rad (0: off; see
+            :class:`urrrt.collision.kernels.search.SearchParams`).
 
     Returns:
         TreeResult with the path from start to one goal, or with ``path=None``.
@@ -95,6 +99,7 @@ def compiled_rrt_connect(
     work = ks.SearchWork(
         nodes=np.empty((2, cap, dim)),
         parent=np.empty((2, cap), dtype=np.int64),
+        radius=np.full((2, cap), np.inf),
         size=np.array([1, len(goals)], dtype=np.int64),
         edge=np.empty((2, dim)),
         best=np.array([float(np.min(np.linalg.norm(goals - start, axis=1)))]),
@@ -118,6 +123,7 @@ def compiled_rrt_connect(
         bridge_bias=float(bridge_bias),
         bridge_sigma=float(bridge_sigma),
         bridge_tries=int(bridge_tries),
+        dd_radius=float(dd_radius),
         q_lo=robot.q_lo,
         q_hi=robot.q_hi,
     ))
@@ -143,7 +149,8 @@ def compiled_rrt_connect(
         if progress is not None and st[ks.SS_ITER] // 200 > reported:
             reported = int(st[ks.SS_ITER] // 200)
             progress({"iterations": int(st[ks.SS_ITER]), "tree_sizes": sizes,
-                      "best_distance": float(work.best[0])})
+                      "best_distance": float(work.best[0]),
+                      "dd_rejected": int(st[ks.SS_DD_REJECTED])})
         if r == ks.SEARCH_PENDING:
             q_a, q_b = work.edge[0].copy(), work.edge[1].copy()
             verdict = int(checker.finish_motion(q_a, q_b, ks.UNDECIDED))
@@ -157,9 +164,11 @@ def _grown(work: ks.SearchWork, cap: int) -> ks.SearchWork:
     n_old = work.nodes.shape[1]
     nodes = np.empty((2, cap, work.nodes.shape[2]))
     parent = np.empty((2, cap), dtype=np.int64)
+    radius = np.full((2, cap), np.inf)
     nodes[:, :n_old] = work.nodes
     parent[:, :n_old] = work.parent
-    return work._replace(nodes=nodes, parent=parent)
+    radius[:, :n_old] = work.radius
+    return work._replace(nodes=nodes, parent=parent, radius=radius)
 
 
 def _path(work: ks.SearchWork) -> np.ndarray:

@@ -74,6 +74,11 @@ class PlannerSettings:
                                       "search starts again from fresh trees with twice the "
                                       "samples (run times on narrow passages are "
                                       "heavy-tailed).", lo=0, hi=10_000_000)
+    dd_radius: float = setting(1.0, "RRT-Connect, compiled search only: dynamic domain "
+                               "(Yershova et al. 2005); 0 is off, else a node whose "
+                               "extension was blocked accepts only the uniform samples "
+                               "within this distance (L2) of it.", unit="rad", lo=0.0,
+                               hi=2 * math.pi)
     compiled: bool = setting(True, "RRT-Connect only: run the search loop in compiled code "
                              "(same certified edge checks); false runs the Python reference "
                              "implementation.")
@@ -212,7 +217,8 @@ def plan(
                 return compiled_rrt_connect(
                     checker, start, vgoals, step_size=settings.step_size, max_iter=max_iter,
                     time_limit_s=time_limit_s, rng=rng, progress=report,
-                    local_bias=settings.local_bias, local_sigma=settings.local_sigma)
+                    local_bias=settings.local_bias, local_sigma=settings.local_sigma,
+                    dd_radius=settings.dd_radius)
             return rrt_connect(start, vgoals, local_bias=settings.local_bias,
                                local_sigma=settings.local_sigma, max_iter=max_iter,
                                time_limit_s=time_limit_s, progress=report, **common)

@@ -62,7 +62,9 @@ SS_CHECKS = 7
 SS_PENDING = 8
 #: Edges the certifier could not decide alone and counted as blocked (``use_coal`` off).
 SS_UNDECIDED_BLOCKED = 9
-N_SEARCH_STATE = 10
+#: Uniform samples rejected by the dynamic domain (counter).
+SS_DD_REJECTED = 10
+N_SEARCH_STATE = 11
 
 #: Values of ``state[SS_PHASE]``.
 PH_SAMPLE = 0
@@ -93,6 +95,10 @@ class SearchParams(NamedTuple):
             lies in a narrow passage).
         bridge_sigma: standard deviation per joint of the bridge's second end, rad.
         bridge_tries: bridge tests per sample before falling back to a uniform one.
+        dd_radius: dynamic domain (Yershova et al. 2005), rad; 0 turns it off.  A node
+            whose extension was blocked gets this radius (it has infinity before), and a
+            uniform sample farther (L2) than its nearest node's radius is rejected for
+            that tree: no edge is checked and the turn passes to the other tree.
         q_lo: (J,) rad, lower limits of the uniform samples.
         q_hi: (J,) rad, upper limits.
     """
@@ -108,6 +114,7 @@ class SearchParams(NamedTuple):
     bridge_bias: float
     bridge_sigma: float
     bridge_tries: int
+    dd_radius: float
     q_lo: np.ndarray
     q_hi: np.ndarray
 
@@ -118,6 +125,8 @@ class SearchWork(NamedTuple):
     Attributes:
         nodes: (2, C, J) rad, tree 0 (the start tree) and tree 1 (the goal tree).
         parent: (2, C) int64, parent node of each node (-1 for a root).
+        radius: (2, C) rad, each node's dynamic-domain radius (inf until its extension
+            is blocked; see ``SearchParams.dd_radius``).
         size: (2,) int64, node counts.
         edge: (2, J) rad, the edge being checked (from, to).
         best: (1,) rad, the smallest gap reached between the trees (L2).
@@ -127,6 +136,7 @@ class SearchWork(NamedTuple):
 
     nodes: np.ndarray
     parent: np.ndarray
+    radius: np.ndarray
     size: np.ndarray
     edge: np.ndarray
     best: np.ndarray
@@ -274,7 +284,8 @@ def rrt_connect_search(cargs, work, params, verdict, budget):
                 return SEARCH_MAX_ITER
             st[SS_ITER] += 1
             a = st[SS_A]
-            if pr.local_bias > 0.0 and uniform01(w.rng) < pr.local_bias:
+            local = pr.local_bias > 0.0 and uniform01(w.rng) < pr.local_bias
+            if local:
                 small = a if size[a] <= size[1 - a] else 1 - a
                 idx = below(w.rng, size[small])
                 for k in range(dim):
@@ -287,6 +298,14 @@ def rrt_connect_search(cargs, work, params, verdict, budget):
                 for k in range(dim):
                     q_rand[k] = pr.q_lo[k] + (pr.q_hi[k] - pr.q_lo[k]) * uniform01(w.rng)
             near = nearest(nodes[a], size[a], q_rand)
+            # the dynamic domain: a uniform sample beyond a blocked node's radius is
+            # rejected for this tree, without an edge check (local samples are near a
+            # node already)
+            if (pr.dd_radius > 0.0 and not local
+                    and distance(nodes[a, near], q_rand) > w.radius[a, near]):
+                st[SS_DD_REJECTED] += 1
+                st[SS_A] = 1 - a
+                continue
             st[SS_NEAR] = near
             edge[0] = nodes[a, near]
             steer_into(edge[1], edge[0], q_rand, pr.step_size)
@@ -316,6 +335,7 @@ def rrt_connect_search(cargs, work, params, verdict, budget):
         b = 1 - a
         if phase == PH_EXTEND:
             if not free:
+                w.radius[a, st[SS_NEAR]] = pr.dd_radius  # unused when dd_radius is 0
                 st[SS_A] = b
                 st[SS_PHASE] = PH_SAMPLE
                 continue
@@ -324,6 +344,7 @@ def rrt_connect_search(cargs, work, params, verdict, budget):
             i_new = size[a]
             nodes[a, i_new] = edge[1]
             parent[a, i_new] = st[SS_NEAR]
+            w.radius[a, i_new] = np.inf
             size[a] += 1
             st[SS_NEW] = i_new
             j = nearest(nodes[b], size[b], nodes[a, i_new])
@@ -346,6 +367,7 @@ def rrt_connect_search(cargs, work, params, verdict, budget):
         j_new = size[b]
         nodes[b, j_new] = edge[1]
         parent[b, j_new] = j
+        w.radius[b, j_new] = np.inf
         size[b] += 1
         st[SS_J] = j_new
         reached = True
