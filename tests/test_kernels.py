@@ -316,3 +316,40 @@ def test_a_changed_kernel_source_drops_the_package_cache(tmp_path):
     assert not any((cache / name).exists() for name in files)
     assert (cache / "other.f-1.py311.nbi").exists()
     assert not drop_stale(src, cache)
+
+
+def test_the_entry_point_answers_as_each_kernel_under_one_signature(scene):
+    """Python calls the kernels through ``kernels.entry.run``: on twin workspaces, the
+    same calls in the same order give each kernel's own verdicts, bounds and counters;
+    and the search, the shortcut and a derived checker call it with the same argument
+    types, so numba compiles (and loads) one signature."""
+    from urrrt.collision.kernels import entry as ke
+    from urrrt.planning.compiled import compiled_rrt_connect
+    from urrrt.planning.shortcut import ShortcutSettings, compiled_shortcut
+
+    c = MotionChecker(scene)
+    ws, args = _fresh_workspace(c)
+    rng = np.random.default_rng(5)
+    goal = load_problem(BENCH / "window-002.json").goal
+    lo, hi = scene.robot.q_lower, scene.robot.q_upper
+    verdicts = set()
+    for _ in range(40):
+        qa = np.clip(goal + rng.normal(0, 0.4, 6), lo, hi)
+        qb = np.clip(qa + rng.normal(0, 0.3, 6), lo, hi)
+        st = c.run_kernel(ke.OP_CHECK_CONFIG, qa)
+        assert st == kn.check_config(qa, args, False)
+        assert np.array_equal(c.sphere_bounds(qa), kn.sphere_bounds_at(qa, args))
+        st = c.run_kernel(ke.OP_CERTIFY_MOTION, qa, qb)
+        assert st == kn.certify_motion(qa, qb, args, c.min_step, c.refine_gap, False)
+        verdicts.add(int(st))
+    assert {kn.FREE, kn.COLLIDES} <= verdicts  # both answers were compared
+    assert np.array_equal(c._work.stats, ws.stats)
+    q0 = np.clip(goal + 0.05, lo, hi)
+    q1 = np.clip(goal - 0.05, lo, hi)
+    found = compiled_rrt_connect(c, q0, q1[None], step_size=0.3, max_iter=200,
+                                 time_limit_s=60.0, rng=np.random.default_rng(0))
+    assert found.path is not None
+    compiled_shortcut(c, np.array([q0, 0.5 * (q0 + q1), q1]), np.random.default_rng(0),
+                      ShortcutSettings(iterations=4), np.inf)
+    c.derived(margin=0.01).check_motion(q0, q1)
+    assert len(ke.run.signatures) == 1

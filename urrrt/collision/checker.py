@@ -51,6 +51,7 @@ import pinocchio as pin
 from urrrt.collision import floor_cache
 from urrrt.collision import kernels as kn
 from urrrt.collision.bvh import MeshTree, build_tree, mesh_triangles, pack_bvh
+from urrrt.collision.kernels import entry as ke
 from urrrt.collision.kernels.bounds import COARSE_CLEARANCE
 from urrrt.collision.kernels.certify import EVAL_TARGET
 from urrrt.collision.pack_cache import cached_packs
@@ -142,6 +143,10 @@ class MotionChecker:
         self._work = kn.make_workspace(self.model, self.max_nodes)
         # both as the kernels' entry points take them (kernels.layout.pack_args)
         self._args = kn.pack_args(self.model, self._work)
+        # what the entry point (kernels.entry.run) takes for the search and the shortcut
+        # when it runs another operation
+        self._idle = (ke.idle_search(self.model.robot.q_lo, self.model.robot.q_hi),
+                      ke.idle_shortcut(len(self.model.robot.q_lo)))
         #: exact coal queries on the scene's pairs (this checker's own workspace)
         self._exact = scene.queries()
         self._derived: dict = {}  # (id(scene), margin, min_step) -> (scene, derived checker)
@@ -150,32 +155,49 @@ class MotionChecker:
 
     def _load_kernels(self) -> None:
         """Load (or compile, on the very first run: minutes of CPU, then cached on disk)
-        the kernels now, so that no query pays for it."""
-        if not (kn.is_cached(kn.certify_motion) and kn.is_cached(kn.check_config)):
+        the kernels' entry point now, so that no query pays for it."""
+        if not kn.is_cached(ke.run):
             log.warning(
                 "loading the collision kernels; on the first run after installing or "
                 "updating urrrt numba compiles them (3-7 minutes of CPU on a 2-core "
                 "machine, measured), later runs reuse the cache"
             )
         q_mid = 0.5 * (self.model.robot.q_lo + self.model.robot.q_hi)
-        kn.check_config(q_mid, self._args, False)
-        kn.certify_motion(q_mid, q_mid, self._args, self.min_step, self.refine_gap, False)
+        self.run_kernel(ke.OP_CHECK_CONFIG, q_mid)
+
+    def run_kernel(self, op: int, qa: np.ndarray, qb: np.ndarray | None = None, *,
+                   resume: bool = False, bounds: np.ndarray | None = None,
+                   search: tuple | None = None, shortcut: tuple | None = None,
+                   verdict: int = -1, budget: int = 0) -> int:
+        """Run operation ``op`` (``kernels.entry.OP_*``) on this checker's arguments; its
+        result.  ``qa``, ``qb``: (J,) float64 rad, C-contiguous (``qb`` default ``qa``);
+        ``bounds``: (P,) float64 for OP_SPHERE_BOUNDS; ``search``, ``shortcut``: the
+        ``(tuple(work), tuple(params))`` of OP_SEARCH, OP_SHORTCUT (default: idle);
+        ``verdict``, ``budget``: theirs (see :class:`kernels.entry.Call`)."""
+        call = (op, qa, qa if qb is None else qb, self.min_step, self.refine_gap, resume,
+                verdict, budget, qa if bounds is None else bounds)
+        idle_search, idle_shortcut = self._idle
+        return ke.run(self._args, call, idle_search if search is None else search,
+                      idle_shortcut if shortcut is None else shortcut)
 
     # ----------------------------------------------------------------- bounds
     def sphere_bounds(self, q: np.ndarray) -> np.ndarray:
         """Sphere lower bounds (P,) m of (distance - padding) per kernel pair at q (6,) rad
         (kernel pair k is collision pair ``coal_pair[k]``, or a group when that is -1)."""
         self.stats.configs += 1
-        return kn.sphere_bounds_at(np.ascontiguousarray(q, dtype=float), self._args)
+        bounds = np.empty(self.n_pairs)
+        self.run_kernel(ke.OP_SPHERE_BOUNDS, np.ascontiguousarray(q, dtype=float),
+                        bounds=bounds)
+        return bounds
 
     def is_valid(self, q: np.ndarray) -> bool:
         """Exact validity of q (6,) rad: limits, then spheres, hulls and meshes where unsure."""
         q = np.ascontiguousarray(q, dtype=float)
-        st = kn.check_config(q, self._args, False)
+        st = self.run_kernel(ke.OP_CHECK_CONFIG, q)
         while st == kn.UNDECIDED:
             if not self._decide_with_coal():
                 return False
-            st = kn.check_config(q, self._args, True)
+            st = self.run_kernel(ke.OP_CHECK_CONFIG, q, resume=True)
         return st == kn.FREE
 
     # ----------------------------------------------------------------- motion
@@ -187,7 +209,7 @@ class MotionChecker:
         return self._certify(q_a, q_b)
 
     def _certify(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
-        st = kn.certify_motion(q_a, q_b, self._args, self.min_step, self.refine_gap, False)
+        st = self.run_kernel(ke.OP_CERTIFY_MOTION, q_a, q_b)
         return self.finish_motion(q_a, q_b, st)
 
     def finish_motion(self, q_a: np.ndarray, q_b: np.ndarray, st: int) -> bool:
@@ -197,7 +219,7 @@ class MotionChecker:
         UNDECIDED, coal decides the named pair and the kernel resumes, as in
         :meth:`check_motion`.
         """
-        args, ws = self._args, self._work
+        ws = self._work
         while st == kn.UNDECIDED:
             if ws.state[kn.ST_PAIR] < 0:
                 # the bisection node budget ran out: certify the two halves on their own
@@ -205,7 +227,7 @@ class MotionChecker:
                 return self._certify(q_a, q_m) and self._certify(q_m, q_b)
             if not self._decide_with_coal():
                 return False
-            st = kn.certify_motion(q_a, q_b, args, self.min_step, self.refine_gap, True)
+            st = self.run_kernel(ke.OP_CERTIFY_MOTION, q_a, q_b, resume=True)
         if st == kn.FREE:
             return True
         if st == kn.COLLIDES:

@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from urrrt.collision.kernels import entry as ke
 from urrrt.collision.kernels import is_cached
 from urrrt.collision.kernels import search as ks
 from urrrt.planning.tree import MAX_NODES, TreeResult
@@ -35,15 +36,15 @@ USE_COAL = True
 
 
 def load_kernel(checker) -> None:
-    """Load (or, once after an install or an update, compile: about a minute) the search
-    kernel for ``checker``'s argument types, so that no timed search pays for it."""
+    """Load (or, once after an install or an update, compile: minutes) the kernels'
+    entry point (:func:`urrrt.collision.kernels.entry.run`, which runs the search) for
+    ``checker``'s argument types, so that no timed search pays for it."""
     # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
     # and the key of this signature is a tree of ~80 numba types (~50 us a call)
-    if ks.rrt_connect_search.overloads:
+    if ke.run.overloads:
         return
-    if not is_cached(ks.rrt_connect_search):
-        log.warning("compiling the planner's search kernel (once; later runs reuse numba's "
-                    "cache)")
+    if not is_cached(ke.run):
+        log.warning("compiling the collision kernels (once; later runs reuse numba's cache)")
     q = 0.5 * (checker.model.robot.q_lo + checker.model.robot.q_hi)
     compiled_rrt_connect(checker, q, q[None], step_size=1.0, max_iter=0, time_limit_s=1.0,
                          rng=np.random.default_rng(0))
@@ -121,7 +122,6 @@ def compiled_rrt_connect(
         q_lo=robot.q_lo,
         q_hi=robot.q_hi,
     ))
-    args = checker.kernel_args
     verdict = -1
     reported = 0
     st = work.state
@@ -131,7 +131,8 @@ def compiled_rrt_connect(
         if time.perf_counter() > deadline:
             return TreeResult(None, int(st[ks.SS_ITER]), (int(work.size[0]), int(work.size[1])),
                               float(work.best[0]), "timeout")
-        r = ks.rrt_connect_search(args, tuple(work), params, verdict, CHECKS_PER_CALL)
+        r = checker.run_kernel(ke.OP_SEARCH, work.edge[0], search=(tuple(work), params),
+                               verdict=verdict, budget=CHECKS_PER_CALL)
         verdict = -1
         sizes = (int(work.size[0]), int(work.size[1]))
         if r == ks.SEARCH_FOUND:

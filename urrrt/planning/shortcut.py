@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from urrrt.collision.kernels import entry as ke
 from urrrt.collision.kernels import is_cached
 from urrrt.collision.kernels import shortcut as ksc
 from urrrt.collision.kernels.layout import UNDECIDED
@@ -328,14 +329,15 @@ def shortcut(
 
 def load_kernel(checker) -> None:
     """Load (or, once after an install or an update, compile: a few minutes on a loaded
-    machine) the shortcut kernel for ``checker``'s argument types, so that no timed
-    shortcut pays for it."""
+    machine) the kernels' entry point (:func:`urrrt.collision.kernels.entry.run`, which
+    runs the shortcut) for ``checker``'s argument types, so that no timed shortcut pays
+    for it."""
     # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
     # and the key of this signature is a tree of ~80 numba types (~50 us a call)
-    if ksc.shortcut_run.overloads:
+    if ke.run.overloads:
         return
-    if not is_cached(ksc.shortcut_run):
-        log.warning("compiling the shortcut kernel (once; later runs reuse numba's cache)")
+    if not is_cached(ke.run):
+        log.warning("compiling the collision kernels (once; later runs reuse numba's cache)")
     q = 0.5 * (checker.model.robot.q_lo + checker.model.robot.q_hi)
     compiled_shortcut(checker, np.array([q, q, q]), np.random.default_rng(0),
                       ShortcutSettings(iterations=1), math.inf)
@@ -384,10 +386,11 @@ def compiled_shortcut(
         scan=PRUNE_SCAN,
         prune=bool(settings.prune),
     ))
-    args, packed, st = checker.kernel_args, tuple(work), work.state
+    packed, st = (tuple(work), params), work.state
     verdict = -1
     while time.perf_counter() <= deadline:
-        r = ksc.shortcut_run(args, packed, params, verdict, CHECKS_PER_CALL)
+        r = checker.run_kernel(ke.OP_SHORTCUT, work.edge[0], shortcut=packed, verdict=verdict,
+                               budget=CHECKS_PER_CALL)
         verdict = -1
         if r == ksc.SHORTCUT_DONE:
             return work.path[: st[ksc.SC_N]].copy(), int(st[ksc.SC_CHECKS])

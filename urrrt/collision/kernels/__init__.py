@@ -19,8 +19,8 @@ Modules, by job:
   convex pieces);
 * :mod:`~urrrt.collision.kernels.groups`: the broad phase, a robot geometry against a
   group of many obstacles;
-* :mod:`~urrrt.collision.kernels.certify`: the entry points :func:`certify_motion`,
-  :func:`check_config`, :func:`sphere_bounds_at`;
+* :mod:`~urrrt.collision.kernels.certify`: the certificate's kernels
+  :func:`certify_motion`, :func:`check_config`, :func:`sphere_bounds_at`;
 * :mod:`~urrrt.collision.kernels.search`: RRT-Connect's search loop on
   :func:`certify_motion` (:func:`~urrrt.collision.kernels.search.rrt_connect_search`,
   driven by :mod:`urrrt.planning.compiled`);
@@ -28,6 +28,10 @@ Modules, by job:
   shortcutting on :func:`certify_motion`
   (:func:`~urrrt.collision.kernels.shortcut.shortcut_run`, driven by
   :mod:`urrrt.planning.shortcut`);
+* :mod:`~urrrt.collision.kernels.entry`: the one entry point Python calls,
+  :func:`~urrrt.collision.kernels.entry.run`, which runs one of
+  :func:`certify_motion`, :func:`check_config`, :func:`sphere_bounds_at`, the search
+  and the shortcut, so that the certificate is compiled, cached and loaded once;
 * :mod:`~urrrt.collision.kernels.cache`: keeps numba's on-disk cache fresh for the
   package as a whole.
 """
