@@ -159,11 +159,12 @@ class MotionChecker:
         if not kn.is_cached(ke.run):
             log.warning(
                 "loading the collision kernels; on the first run after installing or "
-                "updating urrrt numba compiles them (3-7 minutes of CPU on a 2-core "
+                "updating urrrt numba compiles them (3-9 minutes of CPU on a 2-core "
                 "machine, measured), later runs reuse the cache"
             )
         q_mid = 0.5 * (self.model.robot.q_lo + self.model.robot.q_hi)
         self.run_kernel(ke.OP_CHECK_CONFIG, q_mid)
+        self.run_kernel(ke.OP_CERTIFY_MOTION, q_mid, q_mid)  # a first segment, untimed too
 
     def run_kernel(self, op: int, qa: np.ndarray, qb: np.ndarray | None = None, *,
                    resume: bool = False, bounds: np.ndarray | None = None,
