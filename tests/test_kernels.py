@@ -352,4 +352,11 @@ def test_the_entry_point_answers_as_each_kernel_under_one_signature(scene):
     compiled_shortcut(c, np.array([q0, 0.5 * (q0 + q1), q1]), np.random.default_rng(0),
                       ShortcutSettings(iterations=4), np.inf)
     c.derived(margin=0.01).check_motion(q0, q1)
+    # read-only configurations, as Ray hands a task's arrays over: the same answers, and
+    # still one signature (a read-only array is another numba type)
+    r0, r1 = q0.copy(), q1.copy()
+    r0.flags.writeable = r1.flags.writeable = False
+    assert c.is_valid(r0) == c.is_valid(q0)
+    assert c.check_motion(r0, r1) == c.check_motion(q0, q1)
+    assert np.array_equal(c.sphere_bounds(r0), c.sphere_bounds(q0))
     assert len(ke.run.signatures) == 1

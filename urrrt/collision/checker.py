@@ -174,8 +174,12 @@ class MotionChecker:
         result.  ``qa``, ``qb``: (J,) float64 rad, C-contiguous (``qb`` default ``qa``);
         ``bounds``: (P,) float64 for OP_SPHERE_BOUNDS; ``search``, ``shortcut``: the
         ``(tuple(work), tuple(params))`` of OP_SEARCH, OP_SHORTCUT (default: idle);
-        ``verdict``, ``budget``: theirs (see :class:`kernels.entry.Call`)."""
-        call = (op, qa, qa if qb is None else qb, self.min_step, self.refine_gap, resume,
+        ``verdict``, ``budget``: theirs (see :class:`kernels.entry.Call`).  A read-only
+        ``qa``/``qb`` (Ray hands arrays over read-only) is copied: numba types a read-only
+        array apart, and a second signature would be compiled, and fail where it writes."""
+        qa = qa if qa.flags.writeable else qa.copy()
+        qb = qa if qb is None else (qb if qb.flags.writeable else qb.copy())
+        call = (op, qa, qb, self.min_step, self.refine_gap, resume,
                 verdict, budget, qa if bounds is None else bounds)
         idle_search, idle_shortcut = self._idle
         return ke.run(self._args, call, idle_search if search is None else search,
