@@ -12,7 +12,7 @@ from urllib.parse import urlsplit
 
 import psutil
 import pytest
-from test_viz import assert_loopback_only, process_tree, refused
+from test_viz import assert_loopback_only, inherited_by_default, process_tree, refused
 
 from urrrt.pipeline import run
 
@@ -68,7 +68,8 @@ def start_show(out_dir, timeout_s: float = 60.0) -> tuple[subprocess.Popen, str]
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
                          ids=lambda s: s.name)
 def test_show_serves_loopback_only_and_a_signal_stops_everything(result, signum):
-    proc, url = start_show(result)
+    with inherited_by_default(signum):
+        proc, url = start_show(result)
     tree = process_tree(proc.pid)
     try:
         assert len(tree) >= 2, "no server process"  # urrrt and its meshcat server

@@ -4,6 +4,7 @@ and the live server: it listens on loopback only and never outlives its parent."
 from __future__ import annotations
 
 import base64
+import contextlib
 import ipaddress
 import os
 import re
@@ -166,12 +167,27 @@ def test_live_server_listens_on_loopback_only_and_holds_the_scene(case):
     assert refused("127.0.0.1", port)
 
 
+@contextlib.contextmanager
+def inherited_by_default(signum):
+    """``signum`` at its default in this process while a child is started.  A signal the
+    test runner inherited as ignored (``nohup`` ignores SIGHUP) is inherited by every child
+    it starts, and the server rightly keeps it ignored; these tests are about the handler,
+    so their children start with the default disposition, which they would have without
+    nohup."""
+    old = signal.signal(signum, signal.SIG_DFL)
+    try:
+        yield
+    finally:
+        signal.signal(signum, old)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
                          ids=lambda s: s.name)
 def test_the_server_stops_cleanly_on_a_signal(signum):
     from urrrt.viz.window import start_server
 
-    proc, _, web_url = start_server()
+    with inherited_by_default(signum):
+        proc, _, web_url = start_server()
     try:
         os.kill(proc.pid, signum)
         assert proc.wait(timeout=5) == 0  # its handler ran (a default death is -signum)
