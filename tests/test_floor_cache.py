@@ -15,10 +15,8 @@ from urrrt.kinematics.robot import Robot
 
 
 @pytest.fixture()
-def cache_dir(monkeypatch, tmp_path):
-    monkeypatch.setenv("URRRT_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.delenv("URRRT_NO_CACHE", raising=False)
-    return tmp_path / "cache" / floor_cache.KIND
+def cache_dir(cache_root):
+    return cache_root / floor_cache.KIND
 
 
 def _floors(robot):

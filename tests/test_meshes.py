@@ -17,10 +17,8 @@ ROBOTS = ["ur5", "ur5e", "ur10e"] + ([str(ROBOTIQ)] if ROBOTIQ.is_file() else []
 
 
 @pytest.fixture()
-def cache(monkeypatch, tmp_path):
-    monkeypatch.setenv("URRRT_CACHE_DIR", str(tmp_path))
-    monkeypatch.delenv("URRRT_NO_CACHE", raising=False)
-    return tmp_path / "replay-meshes"
+def cache(cache_root):
+    return cache_root / "replay-meshes"
 
 
 def _shape(geom) -> tuple:

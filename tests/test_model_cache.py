@@ -23,10 +23,8 @@ ARMS = ("ur5", "ur5e")
 
 
 @pytest.fixture()
-def cache_dir(monkeypatch, tmp_path):
-    monkeypatch.setenv("URRRT_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.delenv("URRRT_NO_CACHE", raising=False)
-    return tmp_path / "cache" / model_cache.KIND
+def cache_dir(cache_root):
+    return cache_root / model_cache.KIND
 
 
 def _prepared(name):

@@ -22,10 +22,8 @@ def robot():
 
 
 @pytest.fixture()
-def cache_dir(monkeypatch, tmp_path):
-    monkeypatch.setenv("URRRT_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.delenv("URRRT_NO_CACHE", raising=False)
-    return tmp_path / "cache" / pack_cache.KIND
+def cache_dir(cache_root):
+    return cache_root / pack_cache.KIND
 
 
 def _flat(value, prefix=""):
