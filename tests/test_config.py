@@ -275,6 +275,14 @@ def test_a_yaw_in_degrees_gets_the_radian_value():
     assert "goal.yaw: 90 is out of range" in msg and f"write {math.pi / 2:.6g}" in msg
 
 
+def test_the_degrees_hint_is_given_only_where_it_would_be_valid():
+    msg = error_of({"planner": {"dd_radius": 90}})
+    assert f"write {math.pi / 2:.6g}" in msg
+    msg = error_of({"planner": {"dd_radius": -1.0}})
+    assert "-1 is out of range" in msg or "-1.0 is out of range" in msg
+    assert "degrees" not in msg  # -1 degree is out of range too
+
+
 @pytest.mark.parametrize("digits", [400, 5000])
 def test_a_number_too_long_for_a_float_is_one_line(tmp_path, digits):
     for where in ("padding = {n}\n", "[planner]\ntime_limit_s = {n}\n"):

@@ -379,7 +379,9 @@ def _check_number(
             text = f"{problem} {shown(value)}"
         else:
             text = f"{shown(value)} {problem}"
-            if meta.get("unit") == "rad" and "out of range" in problem:
+            if (meta.get("unit") == "rad" and "out of range" in problem
+                    and not number_problem(math.radians(value), meta, integer)):
+                # only a hint that would be valid: -1 rad is not -1 degree mistyped
                 text += f"; if this is degrees, write {math.radians(value):.6g}"
         raise config_error(source, key, text)
     return int(value) if integer else float(value)
