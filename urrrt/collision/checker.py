@@ -153,6 +153,16 @@ class MotionChecker:
         self._load_kernels()
         self.reset_stats()
 
+    def load_kernels(self) -> None:
+        """The kernels' entry point loaded in this process, for this checker's argument
+        types (the search and the shortcut pass the same ones), before anything is
+        timed: a no-op after this checker's own construction loaded it (a checker that
+        was not constructed here, e.g. unpickled, has not)."""
+        # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
+        # and the key of this signature is a tree of ~80 numba types (~50 us a call)
+        if not ke.run.overloads:
+            self._load_kernels()
+
     def _load_kernels(self) -> None:
         """Load (or compile, on the very first run: minutes of CPU, then cached on disk)
         the kernels' entry point now, so that no query pays for it."""

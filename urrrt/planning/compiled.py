@@ -12,18 +12,14 @@ reference implementation (``PlannerSettings.compiled = false``).
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Callable
 
 import numpy as np
 
 from urrrt.collision.kernels import entry as ke
-from urrrt.collision.kernels import is_cached
 from urrrt.collision.kernels import search as ks
 from urrrt.planning.tree import MAX_NODES, TreeResult
-
-log = logging.getLogger(__name__)
 
 #: Edge checks per call of the kernel between two looks at the clock (one check takes
 #: about 50 us on the public set, so the time limit is kept to a few ms).
@@ -33,21 +29,6 @@ FIRST_CAPACITY = 1024
 #: An edge the bounds cannot decide goes to coal (True), rather than counting as
 #: blocked; ``docs/bench-results.md`` gives the measurement behind this choice.
 USE_COAL = True
-
-
-def load_kernel(checker) -> None:
-    """Load (or, once after an install or an update, compile: minutes) the kernels'
-    entry point (:func:`urrrt.collision.kernels.entry.run`, which runs the search) for
-    ``checker``'s argument types, so that no timed search pays for it."""
-    # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
-    # and the key of this signature is a tree of ~80 numba types (~50 us a call)
-    if ke.run.overloads:
-        return
-    if not is_cached(ke.run):
-        log.warning("compiling the collision kernels (once; later runs reuse numba's cache)")
-    q = 0.5 * (checker.model.robot.q_lo + checker.model.robot.q_hi)
-    compiled_rrt_connect(checker, q, q[None], step_size=1.0, max_iter=0, time_limit_s=1.0,
-                         rng=np.random.default_rng(0))
 
 
 def compiled_rrt_connect(

@@ -17,7 +17,7 @@ from enum import Enum
 import numpy as np
 
 from urrrt.errors import UrrrtError
-from urrrt.planning.compiled import compiled_rrt_connect, load_kernel
+from urrrt.planning.compiled import compiled_rrt_connect
 from urrrt.planning.restart import with_restarts
 from urrrt.planning.rrt import rrt
 from urrrt.planning.rrt_connect import rrt_connect
@@ -161,7 +161,7 @@ def plan(
         rng = np.random.default_rng(settings.seed if rng is None else rng)
     checker = scene.checker  # built (and its kernels loaded) once per scene, not timed
     if settings.compiled and settings.algorithm == "rrt_connect":
-        load_kernel(checker)  # once per process, not timed
+        checker.load_kernels()  # once per process, not timed
     t0 = time.perf_counter()
     start = np.asarray(start, dtype=float).reshape(-1)
     if start.shape != (6,) or not np.all(np.isfinite(start)):

@@ -16,7 +16,6 @@ same path.
 
 from __future__ import annotations
 
-import logging
 import math
 import time
 from collections.abc import Callable
@@ -25,12 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from urrrt.collision.kernels import entry as ke
-from urrrt.collision.kernels import is_cached
 from urrrt.collision.kernels import shortcut as ksc
 from urrrt.collision.kernels.layout import UNDECIDED
 from urrrt.settings import setting, validate
-
-log = logging.getLogger(__name__)
 
 #: Smoothing stops before a pass that could make the path longer than this, waypoints
 #: (a pass at most doubles them), so ``smooth_passes`` cannot grow a path without bound.
@@ -297,7 +293,7 @@ def shortcut(
         rng = np.random.default_rng(0 if rng is None else rng)
     checker = getattr(scene, "checker", None)
     if settings.compiled and checker is not None:
-        load_kernel(checker)  # once per process, not timed
+        checker.load_kernels()  # once per process, not timed
     t0 = time.perf_counter()
     path = np.asarray(path, dtype=float)
     before = path_length(path)
@@ -325,22 +321,6 @@ def shortcut(
         out, _ = smooth(out, check, settings.smooth_passes, time_limit_s=left())
     return ShortcutResult(out.copy(), before, path_length(out), time.perf_counter() - t0,
                           checked + check.checks)
-
-
-def load_kernel(checker) -> None:
-    """Load (or, once after an install or an update, compile: a few minutes on a loaded
-    machine) the kernels' entry point (:func:`urrrt.collision.kernels.entry.run`, which
-    runs the shortcut) for ``checker``'s argument types, so that no timed shortcut pays
-    for it."""
-    # the dispatcher's dict, not ``signatures``: listing an OrderedDict hashes each key,
-    # and the key of this signature is a tree of ~80 numba types (~50 us a call)
-    if ke.run.overloads:
-        return
-    if not is_cached(ke.run):
-        log.warning("compiling the collision kernels (once; later runs reuse numba's cache)")
-    q = 0.5 * (checker.model.robot.q_lo + checker.model.robot.q_hi)
-    compiled_shortcut(checker, np.array([q, q, q]), np.random.default_rng(0),
-                      ShortcutSettings(iterations=1), math.inf)
 
 
 def compiled_shortcut(
