@@ -40,6 +40,16 @@ def test_cli_main_imports_no_heavy_optional_module():
     assert _heavy(_imported_after("import urrrt.cli.main")) == set()
 
 
+def test_cli_main_imports_no_dependency():
+    """``urrrt.cli.main`` (the program's entry) imports none of urrrt's dependencies, so
+    that main() sets the collector up before they are imported; the public names come on
+    first use, all of them as before."""
+    modules = _imported_after("import urrrt.cli.main")
+    assert not {"numpy", "numba", "coal", "pinocchio", "tqdm"} & modules
+    assert "numba" in _imported_after("import urrrt\nurrrt.Robot")
+    assert {"urrrt.io.config", "urrrt.planning.task"} <= _imported_after("import urrrt\nurrrt.io")
+
+
 def test_the_check_sees_a_heavy_import():
     """The same check does see scipy.optimize once the reach module's function is called."""
     modules = _imported_after(
@@ -83,7 +93,7 @@ def test_only_the_program_freezes_the_collector():
     assert (a, b) == (2, 2)  # no command: the help, exit code 2, both ways
     assert frozen_by_call == 0 and same_threshold == "True"
     assert int(young) == YOUNG_GC_THRESHOLD
-    assert frozen_by_program > 10_000  # numpy, numba, coal, pinocchio and urrrt's objects
+    assert frozen_by_program > 10_000  # the interpreter's, argparse's and urrrt's objects
 
 
 def test_a_named_subcommand_imports_only_its_module():

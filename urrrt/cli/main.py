@@ -17,7 +17,7 @@ from urrrt.errors import UrrrtError, printable
 
 #: Net new objects between young collections when run as the program (Python's default
 #: 700); see :func:`main`.
-YOUNG_GC_THRESHOLD = 2000
+YOUNG_GC_THRESHOLD = 1_000_000
 
 #: Subcommand modules under urrrt.cli, in help order.
 COMMANDS = ("demo", "plan", "show", "convert", "bench", "generate", "batch", "verify_dh")
@@ -68,19 +68,22 @@ def main(argv: list[str] | None = None) -> int:
     """Run one ``urrrt`` command; its exit code.  ``argv``: the arguments, or None for
     ``sys.argv[1:]`` (the command run as the program).
 
-    Run as the program, the process ends with the command, and the objects of the modules
-    imported by then (numpy, numba, coal, pinocchio, urrrt) and of the command live until
-    it does: they are taken out of the cyclic collector's view (``gc.freeze``) at the
-    start and again at the end, so that the full collections during the command and those
-    of the interpreter's exit do not traverse them all again (about 0.6 s of the 3.3 s of
-    CPU of ``urrrt plan`` on the legacy demo; docs/bench-results.md).  The youngest
-    generation is then collected every :data:`YOUNG_GC_THRESHOLD` net new objects instead
-    of 700: the modules the command imports on its way (scipy, matplotlib, toppra,
-    meshcat) are hundreds of thousands of long-lived objects that each young collection
-    and the full collections after it traversed again (the collector's CPU in the legacy
-    demo about 0.27 -> 0.19 s; docs/bench-results.md).  Objects freed by reference count
-    are freed as before, and cycles are still collected, somewhat later.  Called with
-    ``argv`` (from Python: tests, other programs), the collector is left as it is.
+    Run as the program, the process ends with the command, and nearly every object made
+    on the way lives until it does: the modules the command imports (numpy, numba, coal,
+    pinocchio, scipy, matplotlib, toppra, meshcat, urrrt: ~1,500 modules) and the
+    command's scene, kernels and results.  The cyclic collector's young generation is
+    collected every :data:`YOUNG_GC_THRESHOLD` net new objects instead of 700; tracked
+    objects freed by reference count do not count, so a collection comes only after that
+    many objects have survived or been left in cycles since the last one.  In ``urrrt
+    plan`` of the legacy demo none comes: the collector's 0.2-0.3 s of CPU there went to
+    traversing the imported modules' objects, again and again, for nothing (peak RSS +9 MB;
+    docs/bench-results.md, "urrrt plan CPU VI").  Importing this module imports no
+    dependency (``urrrt/__init__`` imports its names on first use), so the setting covers
+    those imports too.  Objects freed by reference count are freed as before, and cycles
+    are still collected, later.  What is alive at the start and at the end is taken out of
+    the collector's view (``gc.freeze``), so that a collection, and the interpreter's exit,
+    does not traverse it.  Called with ``argv`` (from Python: tests, other programs), the
+    collector is left as it is.
     """
     if argv is not None:
         return _main(argv)
