@@ -31,8 +31,10 @@ from urrrt.io.config import Config, PoseConfig, config_error, existing_file
 from urrrt.kinematics.reach import arm_reach, limits_problem, reach_problem
 from urrrt.kinematics.robot import Robot
 from urrrt.kinematics.tcp import FLANGE, TCP, tool0_target
-from urrrt.planning.task import AttachStep, DetachStep, LinearStep, MoveStep, Step, WaitStep
 from urrrt.transforms import pose_from_xyz_rpy, xyz_rpy_from_pose
+
+if typing.TYPE_CHECKING:
+    from urrrt.planning.task import Step
 
 
 def _shape(kind: str, name: str, center, rpy, size=None, radius=None, length=None):
@@ -178,6 +180,8 @@ def target_pose(cfg: Config, robot: Robot, pose: PoseConfig) -> np.ndarray:
 def build_steps(cfg: Config, robot: Robot) -> tuple[Step, ...]:
     """The library steps (:mod:`urrrt.planning.task`) of a config's ``[[steps]]``: TCP
     poses and offsets in the robot's root frame."""
+    from urrrt.planning.task import AttachStep, DetachStep, LinearStep, MoveStep, WaitStep
+
     R_root_file = root_pose(cfg, robot, np.eye(4))[:3, :3]
     out: list[Step] = []
     for st in cfg.steps:

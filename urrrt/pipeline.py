@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from urrrt.build import (
     build_obstacles,
@@ -47,15 +46,12 @@ from urrrt.io.config import Config, PoseConfig, load_config, to_toml, with_absol
 from urrrt.io.export import save_path_csv, save_path_json, save_trajectory_csv, save_trajectory_json
 from urrrt.io.files import atomic_write_text
 from urrrt.io.legacy import load_legacy, looks_legacy
-from urrrt.io.moveit import read_motion_plan_request, read_planning_scene
-from urrrt.io.moveit_input import MOVEIT_PADDING, moveit_config
 from urrrt.io.outdir import OutputDir
 from urrrt.io.urscript import write_task_urscript, write_urscript
 from urrrt.kinematics.robot import Robot
 from urrrt.planning.goals import choose_start, explain_goal, select_goal, targets
 from urrrt.planning.plan import plan
 from urrrt.planning.shortcut import shortcut
-from urrrt.planning.task import plan_task, retime_task, task_clearance
 from urrrt.timing.retime import retime
 from urrrt.timing.verify import trajectory_clearance
 from urrrt.transforms import path_length
@@ -130,6 +126,8 @@ def _tqdm_progress(total: int, enabled: bool):
     """A planner progress callback drawing a tqdm bar on stderr, and its closer."""
     if not enabled:
         return None, lambda: None
+    from tqdm import tqdm  # only for a bar
+
     bar = tqdm(total=total, desc="plan", unit="it", file=sys.stderr, leave=False)
 
     def progress(info: dict) -> None:
@@ -166,7 +164,7 @@ def run(config: Config | str | Path, out_dir: str | Path, progress: bool = True)
 
 def run_moveit(scene_file: str | Path, request_file: str | Path, robot: str | Path,
                out_dir: str | Path, *, srdf: str | Path | None = None,
-               padding: float = MOVEIT_PADDING, progress: bool = True) -> PipelineResult:
+               padding: float | None = None, progress: bool = True) -> PipelineResult:
     """Plan a MoveIt problem (a ``PlanningScene`` and a ``MotionPlanRequest`` YAML file)
     through the same stages as a config, and write the same outputs into ``out_dir``.
 
@@ -181,7 +179,8 @@ def run_moveit(scene_file: str | Path, request_file: str | Path, robot: str | Pa
         robot: a built-in robot name or the URDF the problem was made for.
         out_dir: output folder (as :func:`run`).
         srdf: the robot's SRDF (its disabled self-collision pairs), or None.
-        padding: safety margin between robot and obstacles, m.
+        padding: safety margin between robot and obstacles, m (None:
+            :data:`urrrt.io.moveit_input.MOVEIT_PADDING`, MoveIt's 0).
         progress: draw tqdm progress bars on stderr.
 
     Raises:
@@ -191,7 +190,11 @@ def run_moveit(scene_file: str | Path, request_file: str | Path, robot: str | Pa
             field (nothing is written).
         OutputError: as :func:`run`.
     """
+    from urrrt.io.moveit import read_motion_plan_request, read_planning_scene
+    from urrrt.io.moveit_input import MOVEIT_PADDING, moveit_config
+
     t0 = time.perf_counter()
+    padding = MOVEIT_PADDING if padding is None else padding
     scene = read_planning_scene(scene_file)
     loaded = Robot.load(robot, srdf=srdf)
     request = read_motion_plan_request(request_file, loaded.joint_names)
@@ -340,6 +343,8 @@ def _run_task(cfg: Config, out_dir: str | Path, progress: bool, loaded: Robot | 
 
 def _task_stages(cfg: Config, tmp: Path, report: dict, timings: dict, state: dict,
                  loaded: Robot | None, allowed: frozenset[frozenset[str]]) -> None:
+    from urrrt.planning.task import plan_task, retime_task, task_clearance  # tasks only
+
     def stage(name: str):
         return _Timer(name, timings)
 
