@@ -50,6 +50,16 @@ def test_cli_main_imports_no_dependency():
     assert {"urrrt.io.config", "urrrt.planning.task"} <= _imported_after("import urrrt\nurrrt.io")
 
 
+def test_the_lazy_names_are_the_public_api():
+    """Every name of ``urrrt.__all__`` is imported on first use from the module that
+    defines it, and nothing else is."""
+    lazy = [n for names in urrrt._PUBLIC.values() for n in names]
+    assert sorted(lazy) == sorted(urrrt.__all__)
+    for module, names in urrrt._PUBLIC.items():  # classes and functions say where they live
+        assert all(getattr(urrrt, n).__module__ == module for n in names
+                   if callable(getattr(urrrt, n)))
+
+
 def test_the_check_sees_a_heavy_import():
     """The same check does see scipy.optimize once the reach module's function is called."""
     modules = _imported_after(
