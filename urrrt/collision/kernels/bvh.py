@@ -39,10 +39,12 @@ from urrrt.collision.kernels.layout import (
 TRIANGLE_TOL = 1e-6
 #: Most GJK iterations per triangle (the bound found by then is kept; it stays valid).
 TRIANGLE_ITERS = 48
-#: Most triangle tests of one mesh bound (about 0.3 us each, so about one coal query);
-#: when they run out, the smallest bound of the nodes not yet walked is returned (still
-#: a lower bound).
-TRIANGLE_BUDGET = 1500
+#: Most triangle tests of one mesh bound (about 0.3 us each); when they run out, the
+#: smallest bound of the nodes not yet walked is returned (still a lower bound) and coal
+#: decides.  Coal's own query of the same pair costs 1-50 ms on the Robotiq gripper's
+#: 40,000-triangle meshes against a cylinder, and the walks that 1,500 tests left to it
+#: on MBM finished in 1,516-9,416 (docs/bench-results.md).
+TRIANGLE_BUDGET = 20000
 #: Depth of the tree walk's stack (a tree over 2^60 triangles would need 61).
 STACK_DEPTH = 64
 
