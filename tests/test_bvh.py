@@ -209,3 +209,83 @@ def test_checker_with_the_mesh_tier_is_sound_and_rarely_needs_coal(
     assert checker.stats.coal_fallbacks <= 0.1 * stats[kn.STAT_MESH_BOUNDS], (
         checker.stats, stats.tolist()
     )
+
+
+def test_a_clear_coal_distance_answers_the_collision_query_as_coal_does(robot, gripper_scene):
+    """The checker asks coal for a likely-free pair's distance first and skips the
+    collision query where the distance is DISTANCE_SURE above the padding: on random
+    gripper poses (the wrist folded onto the forearm, the gripper among the boards),
+    whichever the kernel's hint, its answer is coal's collision verdict (-inf) or coal's
+    distance less the padding (the lower bound the kernel resumes with), never a free
+    answer where coal's padded collision query finds a contact."""
+    from urrrt.collision.checker import DISTANCE_SURE, LIKELY_FREE
+
+    scene = gripper_scene
+    checker, truth = scene.checker, scene.queries()
+    padding = checker.model.pairs.padding[checker.kernel_pair]
+    rng = np.random.default_rng(5)
+    n_near = n_collide = 0
+    for _ in range(80):
+        q = Q0 + rng.normal(0.0, 0.05, 6) + rng.normal(0.0, 1.2, 6) * np.array([0, 0, 1, 1, 1, 1])
+        truth.place(q)
+        checker._exact.place(q)
+        ks = np.concatenate([np.arange(scene.pair_table.n_self), truth.near(0.01)])
+        for kc in ks.tolist():
+            pad = float(padding[kc])
+            collides, d = truth.collide(kc), truth.distance(kc) - pad
+            assert not (collides and d > DISTANCE_SURE), (kc, d, q.tolist())
+            want = -np.inf if collides else d
+            for hint in (0.0, -2.0 * LIKELY_FREE):
+                assert checker._clearance(kc, pad, hint) == want, (kc, hint, q.tolist())
+            n_collide += collides
+            n_near += (not collides) and d < 0.005
+    assert n_near >= 20 and n_collide >= 40, (n_near, n_collide)
+
+
+def test_a_can_beside_the_gripper_base_is_decided_by_the_walk(robot):
+    """A can as MotionBenchMaker's table_pick and bookshelf place one (a cylinder of
+    radius 3 cm, 12 cm long), upright or turned, 0.3-6 mm from the 40,112-triangle
+    Robotiq base on 24 sides: every walk finishes within its triangle budget and its
+    bound is coal's distance (to 10 um).  Some need more than 1,500 tests (the budget
+    was that, and coal, at 1-50 ms a query on this mesh, decided the rest)."""
+    truth = build_truth(robot)
+    pin.updateGeometryPlacements(truth.model, truth.data, truth.gm, truth.gd, Q0)
+    names = [o.name for o in truth.gm.geometryObjects]
+    g = names.index("robotiq_85_base_link_0")
+    base, base_pose = truth.gm.geometryObjects[g].geometry, coal.Transform3s(truth.gd.oMg[g])
+    c = truth.gd.oMg[g].translation
+
+    def gap_to_base(can) -> float:
+        geom, pose = shape_geometry(can)
+        return coal.distance(base, base_pose, geom, coal.Transform3s(pose),
+                             coal.DistanceRequest(), coal.DistanceResult())
+
+    rng = np.random.default_rng(1)
+    tests = []
+    for trial in range(24):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        rpy = tuple(rng.uniform(-np.pi, np.pi, 3)) if trial % 2 else (0.0, 0.0, 0.0)
+        gap = rng.uniform(3e-4, 6e-3)
+        lo, hi = 0.0, 0.4  # m along u: colliding at lo, at least gap away at hi
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            if gap_to_base(Cylinder("can", tuple(c + mid * u), 0.03, 0.12, rpy)) < gap:
+                lo = mid
+            else:
+                hi = mid
+        scene = Scene(robot, (Cylinder("can", tuple(c + hi * u), 0.03, 0.12, rpy),), padding=0.0)
+        model, exact = scene.checker.model, scene.queries()
+        exact.place(Q0)
+        (k, a, b), = [(k, a, b) for k, a, b in _mesh_pairs(scene)
+                      if scene.geometry_objects[a].name == "robotiq_85_base_link_0"]
+        stats = np.zeros(kn.N_STATS, dtype=np.int64)
+        M = exact.gd.oMg[a]
+        rb = model.obstacles.box_round[b]
+        lb, hit = mesh_bound(M.rotation.copy(), M.translation.copy(), model.bvh, a,
+                             model.obstacles, b, 0.02 + rb, rb, stats)
+        d = exact.distance(k)
+        assert not hit and stats[kn.STAT_MESH_BUDGET_OUT] == 0, (trial, stats.tolist())
+        assert d - 1e-5 <= lb - rb <= d + 1e-9 and d < 0.01, (trial, lb - rb, d)
+        tests.append(int(stats[kn.STAT_MESH_TRIANGLES]))
+    assert max(tests) > 1500, tests

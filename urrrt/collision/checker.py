@@ -74,6 +74,15 @@ SPHERE_SPACING = 0.05
 SURFACE_SPACING = 0.01
 #: The surface points are visited by voxels of this edge, m (far voxels are skipped).
 SURFACE_VOXEL = 0.03
+#: A pair the kernel hands to coal with a bound above ``-LIKELY_FREE`` (m) is asked for
+#: its distance first, and its collision only if that is not clearly positive; a pair
+#: bounded deeper than that is asked for its collision first (on MBM bookshelf, 2 of 973
+#: pairs above -5 mm collided, 1,399 of 1,631 below did).
+LIKELY_FREE = 0.005
+#: A coal distance above the pair's padding by more than this (m, well above coal's GJK
+#: tolerance) proves that coal's padded collision query finds no contact, so that query
+#: is skipped.
+DISTANCE_SURE = 1e-6
 
 
 @dataclass
@@ -260,17 +269,13 @@ class MotionChecker:
         """
         ws = self._work
         node, k = int(ws.state[kn.ST_NODE]), int(ws.state[kn.ST_PAIR])
-        exact = self._exact
         self.stats.coal_fallbacks += 1
-        exact.place(ws.q[node])
+        self._exact.place(ws.q[node])
         if self.coal_pair[k] < 0:
             d = self._group_distance(node, k)
         else:
-            self.stats.exact_collisions += 1
-            if exact.collide(int(self.coal_pair[k])):
-                return False
-            self.stats.exact_distances += 1
-            d = exact.distance(int(self.coal_pair[k])) - self.model.pairs.padding[k]
+            d = self._clearance(int(self.coal_pair[k]), float(self.model.pairs.padding[k]),
+                                float(ws.lb[node, k]))
         if not d > 0.0:  # no contact reported but no clearance either: be conservative
             return False
         ws.exact[node, k] = True
@@ -288,15 +293,39 @@ class MotionChecker:
         members = obstacles.members[first:first + int(obstacles.member_count[group])]
         bounds = np.empty(len(members))
         kn.group_member_bounds(node, k, self._args, EVAL_TARGET, COARSE_CLEARANCE, bounds)
-        exact, table = self._exact, self.scene.pair_table
+        table = self.scene.pair_table
         for n in np.flatnonzero(bounds <= 0.0):
             kc = int(table.index[a, int(self._box_geom[members[n]]) - table.n_robot])
-            self.stats.exact_collisions += 1
-            if exact.collide(kc):
+            bounds[n] = self._clearance(kc, float(pairs.padding[k]), float(bounds[n]))
+            if bounds[n] == -np.inf:
                 return -np.inf
-            self.stats.exact_distances += 1
-            bounds[n] = exact.distance(kc) - pairs.padding[k]
         return float(bounds.min())
+
+    def _clearance(self, kc: int, padding: float, hint: float) -> float:
+        """Coal's (distance - ``padding``) of collision pair ``kc`` at the placed
+        configuration, m, or -inf when coal's padded collision query finds a contact.
+
+        ``padding`` (m) is at least the security margin of coal's collision query on the
+        pair.  ``hint`` (m) is the kernel's lower bound: above ``-LIKELY_FREE`` the
+        distance is asked first, and a distance more than ``DISTANCE_SURE`` above the
+        padding answers the collision query too (no contact within the padding), so it
+        is skipped; otherwise, or when the distance is not that clear, the collision
+        query decides as before.
+        """
+        exact = self._exact
+        d = None
+        if hint > -LIKELY_FREE:
+            self.stats.exact_distances += 1
+            d = exact.distance(kc) - padding
+            if d > DISTANCE_SURE:
+                return d
+        self.stats.exact_collisions += 1
+        if exact.collide(kc):
+            return -np.inf
+        if d is None:
+            self.stats.exact_distances += 1
+            d = exact.distance(kc) - padding
+        return d
 
     @property
     def kernel_args(self) -> tuple:
