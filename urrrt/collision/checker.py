@@ -18,7 +18,9 @@ declared free only when it is *proven* free, not when a few samples are:
    sphere, capsule or cylinder on its triangles (:mod:`urrrt.collision.bvh`); what
    is still undecided (self pairs, mesh obstacles, within ~1 um of the padding) goes
    to coal, which computes the exact collision (with the padding as security margin)
-   and, if free, the exact distance, which replaces ``lb``.
+   and, if free, the exact distance, which replaces ``lb`` (a pair the kernel bounds
+   above ``-LIKELY_FREE`` is asked its distance first: one clearly above the padding
+   answers the collision query too).
 3. **Motion bound (Schwarzer, Saha, Latombe 2005).**  When the joints move by
    ``dq``, no point of link g moves by more than ``sum_j R[g, j] |dq_j|``, where
    ``R[g, j]`` bounds the distance of any point of g from the axis of joint j
