@@ -22,7 +22,7 @@ from urrrt.io.problems import load_problem
 from urrrt.kinematics.robot import Robot
 from urrrt.planning import compiled
 from urrrt.planning.compiled import compiled_rrt_connect
-from urrrt.planning.plan import PlannerSettings, PlanStatus, plan
+from urrrt.planning.plan import PlannerSettings, PlanStatus, plan, sample_box
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 MASK = 2**64 - 1
@@ -198,3 +198,34 @@ def test_dynamic_domain_rejects_only_samples_beyond_a_blocked_nodes_radius(robot
                    for a, b in zip(small.path[:-1], small.path[1:], strict=True))
     with pytest.raises(UrrrtError, match="dd_radius"):
         PlannerSettings(dd_radius=-1.0)
+
+
+def test_sample_margin_boxes_the_uniform_samples_around_the_endpoints(robot):
+    problem, scene = problem_scene(robot, "slot/slot-1-000015.json", padding=0.01)
+    lo, hi = robot.q_lower, robot.q_upper
+    goals = np.array([problem.goal, problem.start + 0.5])
+    b_lo, b_hi = sample_box(lo, hi, problem.start, goals, 1.0)
+    ends = np.vstack([problem.start, goals])
+    # the box holds both ends, reaches exactly 1 rad past them and never leaves the limits
+    assert np.all(b_lo <= ends.min(axis=0)) and np.all(ends.max(axis=0) <= b_hi)
+    assert np.allclose(b_lo, np.maximum(lo, ends.min(axis=0) - 1.0))
+    assert np.allclose(b_hi, np.minimum(hi, ends.max(axis=0) + 1.0))
+    assert np.all(lo <= b_lo) and np.all(b_hi <= hi)
+    # a margin of 4 pi covers the +-2 pi limits from any end: the search of margin 0
+    off = plan(scene, problem.start, problem.goal, PlannerSettings(time_limit_s=60.0,
+               max_iter=1500), rng=2)
+    full = plan(scene, problem.start, problem.goal, PlannerSettings(
+        time_limit_s=60.0, max_iter=1500, sample_margin=4 * np.pi), rng=2)
+    assert (off.iterations, off.tree_sizes, off.n_checks) == (full.iterations,
+                                                              full.tree_sizes, full.n_checks)
+    # a narrow box changes the course, not the certificate of the edges kept
+    boxed = plan(scene, problem.start, problem.goal, PlannerSettings(
+        time_limit_s=60.0, max_iter=1500, sample_margin=0.3), rng=2)
+    assert (boxed.iterations, boxed.tree_sizes) != (off.iterations, off.tree_sizes)
+    if boxed.success:
+        assert np.array_equal(boxed.path[0], problem.start)
+        assert np.array_equal(boxed.path[-1], problem.goal)
+        assert all(scene.checker.check_motion(a, b)
+                   for a, b in zip(boxed.path[:-1], boxed.path[1:], strict=True))
+    with pytest.raises(UrrrtError, match="sample_margin"):
+        PlannerSettings(sample_margin=-1.0)

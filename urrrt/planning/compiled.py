@@ -49,6 +49,7 @@ def compiled_rrt_connect(
     bridge_sigma: float = 0.3,
     bridge_tries: int = 4,
     dd_radius: float = 0.0,
+    sample_box: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TreeResult:
     """Grow one tree from ``start`` and one from every goal until they connect.
 
@@ -69,6 +70,8 @@ def compiled_rrt_connect(
             passages (see :class:`urrrt.collision.kernels.search.SearchParams`).
         dd_radius: the dynamic domain's radius, rad (0: off; see
             :class:`urrrt.collision.kernels.search.SearchParams`).
+        sample_box: ((6,), (6,)) rad, the box of the uniform samples (None: the joint
+            limits; see :func:`urrrt.planning.plan.sample_box`).
 
     Returns:
         TreeResult with the path from start to one goal, or with ``path=None``.
@@ -106,8 +109,8 @@ def compiled_rrt_connect(
         bridge_sigma=float(bridge_sigma),
         bridge_tries=int(bridge_tries),
         dd_radius=float(dd_radius),
-        q_lo=robot.q_lo,
-        q_hi=robot.q_hi,
+        q_lo=robot.q_lo if sample_box is None else np.ascontiguousarray(sample_box[0], float),
+        q_hi=robot.q_hi if sample_box is None else np.ascontiguousarray(sample_box[1], float),
     ))
     verdict = -1
     reported = 0

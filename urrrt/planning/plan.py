@@ -79,6 +79,10 @@ class PlannerSettings:
                                "extension was blocked accepts only the uniform samples "
                                "within this distance (L2) of it.", unit="rad", lo=0.0,
                                hi=2 * math.pi)
+    sample_margin: float = setting(0.0, "RRT-Connect: 0, or draw the uniform samples in the "
+                                   "box the start and goals span, widened by this much per "
+                                   "joint and cut to the joint limits (local samples may "
+                                   "leave it).", unit="rad", lo=0.0, hi=4 * math.pi)
     compiled: bool = setting(True, "RRT-Connect only: run the search loop in compiled code "
                              "(same certified edge checks); false runs the Python reference "
                              "implementation.")
@@ -130,6 +134,22 @@ def _as_goal_set(goal: np.ndarray) -> np.ndarray:
             f"goal must be (6,) or (k, 6) finite joint angles in rad, got shape {goals.shape}"
         )
     return goals
+
+
+def sample_box(lo: np.ndarray, hi: np.ndarray, start: np.ndarray, goals: np.ndarray,
+               margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The box of the uniform samples: the one ``start`` (6,) and ``goals`` (k, 6) span,
+    widened by ``margin`` (rad) per joint and cut to the limits ``lo``, ``hi`` (6,), rad.
+
+    A UR joint has 4 pi of range, so every configuration has 2 pi copies on the wrist
+    and base joints that a tree otherwise fills as well; a path only needs a joint beyond
+    its endpoints' span to get around something.  The box only shapes the samples:
+    local samples around a node are not cut to it, so a tree can still leave it, and
+    every edge is certified as before.
+    """
+    ends = np.vstack([start, goals])
+    return (np.maximum(lo, ends.min(axis=0) - margin),
+            np.minimum(hi, ends.max(axis=0) + margin))
 
 
 def plan(
@@ -197,6 +217,9 @@ def plan(
     vgoals = np.array(valid_goals)
 
     lo, hi = scene.robot.q_lower, scene.robot.q_upper
+    box = None
+    if settings.algorithm == "rrt_connect" and settings.sample_margin > 0.0:
+        box = lo, hi = sample_box(lo, hi, start, vgoals, settings.sample_margin)
 
     def sample(r: np.random.Generator) -> np.ndarray:
         return r.uniform(lo, hi)
@@ -218,7 +241,7 @@ def plan(
                     checker, start, vgoals, step_size=settings.step_size, max_iter=max_iter,
                     time_limit_s=time_limit_s, rng=rng, progress=report,
                     local_bias=settings.local_bias, local_sigma=settings.local_sigma,
-                    dd_radius=settings.dd_radius)
+                    dd_radius=settings.dd_radius, sample_box=box)
             return rrt_connect(start, vgoals, local_bias=settings.local_bias,
                                local_sigma=settings.local_sigma, max_iter=max_iter,
                                time_limit_s=time_limit_s, progress=report, **common)
