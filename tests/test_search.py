@@ -212,8 +212,8 @@ def test_sample_margin_boxes_the_uniform_samples_around_the_endpoints(robot):
     assert np.allclose(b_hi, np.minimum(hi, ends.max(axis=0) + 1.0))
     assert np.all(lo <= b_lo) and np.all(b_hi <= hi)
     # a margin of 4 pi covers the +-2 pi limits from any end: the search of margin 0
-    off = plan(scene, problem.start, problem.goal, PlannerSettings(time_limit_s=60.0,
-               max_iter=1500), rng=2)
+    off = plan(scene, problem.start, problem.goal, PlannerSettings(
+        time_limit_s=60.0, max_iter=1500, sample_margin=0.0), rng=2)
     full = plan(scene, problem.start, problem.goal, PlannerSettings(
         time_limit_s=60.0, max_iter=1500, sample_margin=4 * np.pi), rng=2)
     assert (off.iterations, off.tree_sizes, off.n_checks) == (full.iterations,
