@@ -79,7 +79,7 @@ class PlannerSettings:
                                "extension was blocked accepts only the uniform samples "
                                "within this distance (L2) of it.", unit="rad", lo=0.0,
                                hi=2 * math.pi)
-    sample_margin: float = setting(2.0, "RRT-Connect: 0, or draw the uniform samples in the "
+    sample_margin: float = setting(0.0, "RRT-Connect: 0, or draw the uniform samples in the "
                                    "box the start and goals span, widened by this much per "
                                    "joint and cut to the joint limits (local samples may "
                                    "leave it).", unit="rad", lo=0.0, hi=4 * math.pi)
