@@ -57,15 +57,14 @@ def test_hill_climbing_support_equals_brute_force(scene):
     """On a convex polytope a vertex no neighbour improves on is the maximum."""
     hulls = scene.checker.model.hulls
     rng = np.random.default_rng(3)
-    out = np.empty(3)
     R, t = np.eye(3), np.zeros(3)
     for g in range(len(hulls.geom_start)):
         verts = hulls.v[hulls.geom_start[g] : hulls.geom_start[g] + hulls.geom_count[g]]
         for _ in range(200):
             d = rng.normal(size=3)
             warm = hulls.geom_start[g] + rng.integers(hulls.geom_count[g])
-            hull_support(R, t, hulls, g, d, out, warm)
-            assert out @ d == pytest.approx(np.max(verts @ d), abs=1e-12)
+            _, *out = hull_support(R, t, hulls, g, d[0], d[1], d[2], warm)
+            assert np.array(out) @ d == pytest.approx(np.max(verts @ d), abs=1e-12)
 
 
 def test_gjk_bound_never_exceeds_coal_hull_distance_and_is_tight(scene):

@@ -66,13 +66,9 @@ def sphere_bounds(i, model, ws):
         obstacles.box_round,
     )
     pl_z = obstacles.plane_z
-    tmp = np.empty(3)
     for s in range(s_geom.shape[0]):
         g = s_geom[s]
-        to_world(gR[g], gt[g], s_c[s], tmp)
-        cw[s, 0] = tmp[0]
-        cw[s, 1] = tmp[1]
-        cw[s, 2] = tmp[2]
+        cw[s, 0], cw[s, 1], cw[s, 2] = to_world(gR[g], gt[g], s_c, s)
     for p in range(pairs.kind.shape[0]):
         a = pairs.a[p]
         b = pairs.b[p]
@@ -83,13 +79,15 @@ def sphere_bounds(i, model, ws):
         tier[p] = TIER_SPHERES
         if kind == PAIR_BOX:
             rb = o_round[b]
-            coarse = box_sdist(cw[g_outer[a]], o_c[b], o_R[b], o_half[b]) - g_outer_r[a] - rb
+            oc, oR, oh = o_c[b], o_R[b], o_half[b]
+            o = g_outer[a]
+            coarse = box_sdist(cw[o, 0], cw[o, 1], cw[o, 2], oc, oR, oh) - g_outer_r[a] - rb
             if coarse > COARSE_CLEARANCE:
                 best = coarse
-                bs = g_outer[a]
+                bs = o
             else:
                 for s in range(g_start[a], g_start[a] + g_count[a]):
-                    d = box_sdist(cw[s], o_c[b], o_R[b], o_half[b]) - s_r[s] - rb
+                    d = box_sdist(cw[s, 0], cw[s, 1], cw[s, 2], oc, oR, oh) - s_r[s] - rb
                     if d < best:
                         best = d
                         bs = s
@@ -190,27 +188,23 @@ def plane_bound(i, p, model, ws, target):
     pad = pairs.padding[p]
     if kind == PAIR_GROUP:
         return group_hull_bound(i, p, model, ws, target, COARSE_CLEARANCE)
-    u = np.empty(3)
-    va = np.empty(3)
     if kind == PAIR_PLANE:  # exact for a horizontal floor: lowest vertex
-        u[0] = 0.0
-        u[1] = 0.0
-        u[2] = 1.0
-        low = min_proj(gR[a], gt[a], hulls.v, hulls.geom_start[a], hulls.geom_count[a], u, va)
+        low = min_proj(gR[a], gt[a], hulls.v, hulls.geom_start[a], hulls.geom_count[a],
+                       0.0, 0.0, 1.0)
         return low - obstacles.plane_z[b] - pad
     if kind == PAIR_BOX:
         # initial direction: from the obstacle's closest point to the nearest sphere
-        box_closest_dir(
-            cw[ws.arg_s[i, p]], obstacles.box_c[b], obstacles.box_R[b], obstacles.box_half[b], u
-        )
+        s = ws.arg_s[i, p]
+        u0, u1, u2 = box_closest_dir(cw[s, 0], cw[s, 1], cw[s, 2], obstacles.box_c[b],
+                                     obstacles.box_R[b], obstacles.box_half[b])
         rb = obstacles.box_round[b]
-        d = gjk_lower_bound(PAIR_BOX, gR, gt, a, b, hulls, obstacles, u, GJK_TOL, target + rb + pad)
+        d = gjk_lower_bound(PAIR_BOX, gR, gt, a, b, hulls, obstacles, u0, u1, u2, GJK_TOL,
+                            target + rb + pad)
         return d - rb - pad
     sa = ws.arg_s[i, p]
     su = ws.arg_u[i, p]
-    for r in range(3):
-        u[r] = cw[sa, r] - cw[su, r]
-    d = gjk_lower_bound(PAIR_SELF, gR, gt, a, b, hulls, obstacles, u, GJK_TOL, target + pad)
+    d = gjk_lower_bound(PAIR_SELF, gR, gt, a, b, hulls, obstacles, cw[sa, 0] - cw[su, 0],
+                        cw[sa, 1] - cw[su, 1], cw[sa, 2] - cw[su, 2], GJK_TOL, target + pad)
     return d - pad
 
 

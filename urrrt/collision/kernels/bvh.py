@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, to_world
-from urrrt.collision.kernels.gjk import box_support_point, simplex_add
+from urrrt.collision.kernels.gjk import SX_ROWS, SX_TRI, SX_V, box_support_point, simplex_add
 from urrrt.collision.kernels.layout import (
     JIT,
     JIT_INLINE,
@@ -48,53 +48,43 @@ STACK_DEPTH = 64
 
 
 @numba.njit(**JIT)
-def cylinder_support(d, c, R, radius, half_len, out):
-    """Support point (into out (3,)) in direction d (3,) of the cylinder of centre c (3,),
+def cylinder_support(d0, d1, d2, c, R, radius, half_len):
+    """Support point (x, y, z) in direction (d0, d1, d2) of the cylinder of centre c (3,),
     rotation R (3, 3) (axis = its z column), radius and half length (m)."""
-    a0 = R[0, 0] * d[0] + R[1, 0] * d[1] + R[2, 0] * d[2]
-    a1 = R[0, 1] * d[0] + R[1, 1] * d[1] + R[2, 1] * d[2]
-    a2 = R[0, 2] * d[0] + R[1, 2] * d[1] + R[2, 2] * d[2]
+    a0 = R[0, 0] * d0 + R[1, 0] * d1 + R[2, 0] * d2
+    a1 = R[0, 1] * d0 + R[1, 1] * d1 + R[2, 1] * d2
+    a2 = R[0, 2] * d0 + R[1, 2] * d1 + R[2, 2] * d2
     n = np.sqrt(a0 * a0 + a1 * a1)
     sx = radius * a0 / n if n > 0.0 else 0.0
     sy = radius * a1 / n if n > 0.0 else 0.0
     sz = half_len if a2 >= 0.0 else -half_len
-    for r in range(3):
-        out[r] = c[r] + R[r, 0] * sx + R[r, 1] * sy + R[r, 2] * sz
+    return (
+        c[0] + R[0, 0] * sx + R[0, 1] * sy + R[0, 2] * sz,
+        c[1] + R[1, 0] * sx + R[1, 1] * sy + R[1, 2] * sz,
+        c[2] + R[2, 0] * sx + R[2, 1] * sy + R[2, 2] * sz,
+    )
 
 
 @numba.njit(**JIT)
-def core_support(shape, d, c, R, half, cyl, out):
-    """Support point (into out (3,)) in direction d (3,) of an obstacle core: the box
-    (c, R, half) or, for SHAPE_CYLINDER, the cylinder of radius, half length ``cyl`` (2,)
-    along that box's z axis."""
-    if shape == SHAPE_CYLINDER:
-        cylinder_support(d, c, R, cyl[0], cyl[1], out)
-    else:
-        box_support_point(d, c, R, half, out)
+def triangle_gjk(S, shape, c, R, half, cyl, lo, hi, tol):
+    """Lower and upper bound (m) of the distance between the triangle in rows SX_TRI..+3
+    (world corners) of the GJK scratch S (see :data:`~urrrt.collision.kernels.gjk.SX_ROWS`)
+    and an obstacle core: the box (c, R, half) or, for SHAPE_CYLINDER, the cylinder of
+    radius, half length ``cyl`` (2,) along that box's z axis.
 
-
-@numba.njit(**JIT)
-def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, idx):
-    """Lower and upper bound (m) of the distance between the triangle tw (3, 3) (world
-    corners) and a core (see :func:`core_support`).
-
-    ``v`` (3,) is the initial direction (from the core towards the triangle) and is
+    S's row SX_V holds the initial direction (from the core towards the triangle) and is
     overwritten.  Stops once the lower bound reaches ``hi`` (the caller needs no more),
     the upper bound is at most ``lo`` (a collision for the caller), or the two are
-    within ``tol``.  W (4, 3), lam (4,), scratch (8, 3), idx (4,) are caller-owned scratch.
+    within ``tol``.  The core's support point is computed here, not in a function of
+    its own: that would take four arrays, counted on each of the GJK iterations.
     """
-    D = scratch[0:3]
-    G = scratch[3:6]
-    rhs = scratch[6]
-    mu = scratch[7]
-    pt = np.empty(3)
-    w = np.empty(3)
-    pb = np.empty(3)
+    V, T = SX_V, SX_TRI
     lb = -1e300
     ub = 1e300
     n = 0
     for _ in range(TRIANGLE_ITERS):
-        nv = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        v0, v1, v2 = S[V, 0], S[V, 1], S[V, 2]
+        nv = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         if nv < 1e-15:
             if n > 0:
                 ub = 0.0  # the simplex point is the origin: they touch
@@ -103,20 +93,24 @@ def triangle_gjk(tw, shape, c, R, half, cyl, v, lo, hi, tol, W, lam, scratch, id
         best = 1e300
         kb = 0
         for k in range(3):
-            x = v[0] * tw[k, 0] + v[1] * tw[k, 1] + v[2] * tw[k, 2]
+            x = v0 * S[T + k, 0] + v1 * S[T + k, 1] + v2 * S[T + k, 2]
             if x < best:
                 best = x
                 kb = k
-        core_support(shape, v, c, R, half, cyl, pb)
-        for r in range(3):
-            w[r] = tw[kb, r] - pb[r]
-        bound = (v[0] * w[0] + v[1] * w[1] + v[2] * w[2]) / nv
+        if shape == SHAPE_CYLINDER:
+            pb0, pb1, pb2 = cylinder_support(v0, v1, v2, c, R, cyl[0], cyl[1])
+        else:
+            pb0, pb1, pb2 = box_support_point(v0, v1, v2, c, R, half)
+        w0 = S[T + kb, 0] - pb0
+        w1 = S[T + kb, 1] - pb1
+        w2 = S[T + kb, 2] - pb2
+        bound = (v0 * w0 + v1 * w1 + v2 * w2) / nv
         if bound > lb:
             lb = bound
         if lb >= hi or ub - lb <= tol:
             break
-        n = simplex_add(W, n, w, lam, v, idx, D, G, rhs, mu, pt)
-        nv = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        n = simplex_add(S, n, w0, w1, w2)
+        nv = np.sqrt(S[V, 0] * S[V, 0] + S[V, 1] * S[V, 1] + S[V, 2] * S[V, 2])
         if n == 4:
             nv = 0.0  # the origin is inside the simplex: they overlap
         if nv < ub:
@@ -139,11 +133,12 @@ def _budget_out(best, stack_lb, sp, stats, tests):
 
 
 @numba.njit(**JIT)
-def world_triangle(R, t, tri, k, out):
-    """out (3, 3): the corners of triangle k of ``tri`` (T, 3, 3) placed at pose (R, t)."""
+def world_triangle(R, t, tri, k, S):
+    """Rows SX_TRI..+3 of S: the corners of triangle k of ``tri`` (T, 3, 3) placed at pose
+    (R, t)."""
     for j in range(3):
         for r in range(3):
-            out[j, r] = (
+            S[SX_TRI + j, r] = (
                 t[r] + R[r, 0] * tri[k, j, 0] + R[r, 1] * tri[k, j, 1] + R[r, 2] * tri[k, j, 2]
             )
 
@@ -166,18 +161,13 @@ def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
     start, count, tri = bvh.node_start, bvh.node_count, bvh.tri
     stack = np.empty(STACK_DEPTH, dtype=np.int64)
     stack_lb = np.empty(STACK_DEPTH)
-    W = np.empty((4, 3))
-    lam = np.empty(4)
-    scratch = np.empty((8, 3))
-    idx = np.empty(4, dtype=np.int64)
-    tw = np.empty((3, 3))
-    cw = np.empty(3)
-    v = np.empty(3)
+    S = np.empty((SX_ROWS, 4))
+    T, V = SX_TRI, SX_V
     best = need
     root = bvh.geom_root[g]
-    to_world(R, t, nc[root], cw)
+    px, py, pz = to_world(R, t, nc, root)
     stack[0] = root
-    stack_lb[0] = box_sdist(cw, c, Rb, half) - nr[root]
+    stack_lb[0] = box_sdist(px, py, pz, c, Rb, half) - nr[root]
     sp = 1
     tests = 0
     while sp > 0:
@@ -189,14 +179,13 @@ def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
             continue
         if count[node] > 0:
             for k in range(start[node], start[node] + count[node]):
-                world_triangle(R, t, tri, k, tw)
-                for r in range(3):
-                    cw[r] = (tw[0, r] + tw[1, r] + tw[2, r]) / 3.0
-                box_closest_dir(cw, c, Rb, half, v)
+                world_triangle(R, t, tri, k, S)
+                px = (S[T, 0] + S[T + 1, 0] + S[T + 2, 0]) / 3.0
+                py = (S[T, 1] + S[T + 1, 1] + S[T + 2, 1]) / 3.0
+                pz = (S[T, 2] + S[T + 1, 2] + S[T + 2, 2]) / 3.0
+                S[V, 0], S[V, 1], S[V, 2] = box_closest_dir(px, py, pz, c, Rb, half)
                 tests += 1
-                lo_k, ub_k = triangle_gjk(
-                    tw, shape, c, Rb, half, cyl, v, hit, best, TRIANGLE_TOL, W, lam, scratch, idx
-                )
+                lo_k, ub_k = triangle_gjk(S, shape, c, Rb, half, cyl, hit, best, TRIANGLE_TOL)
                 if ub_k <= hit:
                     stats[STAT_MESH_TRIANGLES] += tests
                     return lo_k, True
@@ -206,10 +195,10 @@ def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
         # inner node: push the farther child first, so that the nearer one is walked first
         a = left[node]
         z = right[node]
-        to_world(R, t, nc[a], cw)
-        da = box_sdist(cw, c, Rb, half) - nr[a]
-        to_world(R, t, nc[z], cw)
-        dz = box_sdist(cw, c, Rb, half) - nr[z]
+        px, py, pz = to_world(R, t, nc, a)
+        da = box_sdist(px, py, pz, c, Rb, half) - nr[a]
+        px, py, pz = to_world(R, t, nc, z)
+        dz = box_sdist(px, py, pz, c, Rb, half) - nr[z]
         if da < dz:
             a, z = z, a
             da, dz = dz, da

@@ -105,20 +105,21 @@ def eval_node(i, model, ws):
     stats[STAT_CONFIGS] += 1
     g_joint, g_outer, g_outer_r = robot.geom_joint, robot.outer, robot.outer_r
     nj = robot.joint_R.shape[0]
+    # full indices, no row views: each view is an atomic reference count
+    sw, a_dir, a_pt, a_dist = ws.sphere_w, ws.axis_dir, ws.axis_point, ws.axis_dist
     for g in range(g_joint.shape[0]):
-        c = ws.sphere_w[i, g_outer[g]]
+        o = g_outer[g]
         for k in range(nj):
             if k >= g_joint[g]:
-                ws.axis_dist[i, g, k] = 0.0
+                a_dist[i, g, k] = 0.0
                 continue
-            a = ws.axis_dir[i, k]
-            dx = c[0] - ws.axis_point[i, k, 0]
-            dy = c[1] - ws.axis_point[i, k, 1]
-            dz = c[2] - ws.axis_point[i, k, 2]
-            cx = dy * a[2] - dz * a[1]
-            cy = dz * a[0] - dx * a[2]
-            cz = dx * a[1] - dy * a[0]
-            ws.axis_dist[i, g, k] = np.sqrt(cx * cx + cy * cy + cz * cz) + g_outer_r[g]
+            dx = sw[i, o, 0] - a_pt[i, k, 0]
+            dy = sw[i, o, 1] - a_pt[i, k, 1]
+            dz = sw[i, o, 2] - a_pt[i, k, 2]
+            cx = dy * a_dir[i, k, 2] - dz * a_dir[i, k, 1]
+            cy = dz * a_dir[i, k, 0] - dx * a_dir[i, k, 2]
+            cz = dx * a_dir[i, k, 1] - dy * a_dir[i, k, 0]
+            a_dist[i, g, k] = np.sqrt(cx * cx + cy * cy + cz * cz) + g_outer_r[g]
     for p in range(pairs.kind.shape[0]):
         if ws.exact[i, p]:
             lb[i, p] = ws.exact_value[i, p]

@@ -12,13 +12,12 @@ from urrrt.collision.kernels.layout import JIT
 
 
 @numba.njit(**JIT)
-def rot_axis(axis, angle):
-    """(3, 3) rotation by angle (rad) about a unit axis (3,)."""
+def rot_axis(axes, k, angle, R):
+    """R (3, 3) = the rotation by angle (rad) about the unit axis axes[k] (3,)."""
     c = np.cos(angle)
     s = np.sin(angle)
-    x, y, z = axis[0], axis[1], axis[2]
+    x, y, z = axes[k, 0], axes[k, 1], axes[k, 2]
     C = 1.0 - c
-    R = np.empty((3, 3))
     R[0, 0] = c + x * x * C
     R[0, 1] = x * y * C - z * s
     R[0, 2] = x * z * C + y * s
@@ -28,7 +27,6 @@ def rot_axis(axis, angle):
     R[2, 0] = z * x * C - y * s
     R[2, 1] = z * y * C + x * s
     R[2, 2] = c + z * z * C
-    return R
 
 
 @numba.njit(**JIT)
@@ -47,8 +45,9 @@ def geom_poses(q, robot, gR, gt, ax, ap):
         for c in range(3):
             oR[0, r, c] = 1.0 if r == c else 0.0
     A = np.empty((3, 3))
+    Rr = np.empty((3, 3))
     for i in range(nj):
-        Rr = rot_axis(jaxis[i], q[i])
+        rot_axis(jaxis, i, q[i], Rr)
         for r in range(3):
             ot[i + 1, r] = (
                 ot[i, r] + oR[i, r, 0] * jt[i, 0] + oR[i, r, 1] * jt[i, 1] + oR[i, r, 2] * jt[i, 2]
@@ -88,18 +87,27 @@ def geom_poses(q, robot, gR, gt, ax, ap):
 
 
 @numba.njit(**JIT)
-def to_world(R, t, v, out):
-    """out (3,) = R v + t: point v (3,) of a frame with pose (R, t) in the world."""
-    for r in range(3):
-        out[r] = t[r] + R[r, 0] * v[0] + R[r, 1] * v[1] + R[r, 2] * v[2]
+def to_world(R, t, v, k):
+    """R v[k] + t: point v[k] (row k of v (N, 3)) of a frame with pose R (3, 3), t (3,) in
+    the world, as a tuple (x, y, z).
+
+    The point comes in as a row index and leaves as scalars: a row view or an output
+    array would cost numba an atomic reference count on every call.
+    """
+    return (
+        t[0] + R[0, 0] * v[k, 0] + R[0, 1] * v[k, 1] + R[0, 2] * v[k, 2],
+        t[1] + R[1, 0] * v[k, 0] + R[1, 1] * v[k, 1] + R[1, 2] * v[k, 2],
+        t[2] + R[2, 0] * v[k, 0] + R[2, 1] * v[k, 1] + R[2, 2] * v[k, 2],
+    )
 
 
 @numba.njit(**JIT)
-def box_sdist(p, c, R, half):
-    """Signed distance (m) of point p (3,) to a box (centre c, rotation R, half extents)."""
-    d0 = p[0] - c[0]
-    d1 = p[1] - c[1]
-    d2 = p[2] - c[2]
+def box_sdist(px, py, pz, c, R, half):
+    """Signed distance (m) of the point (px, py, pz) to a box (centre c (3,), rotation R
+    (3, 3), half extents (3,))."""
+    d0 = px - c[0]
+    d1 = py - c[1]
+    d2 = pz - c[2]
     out2 = 0.0
     inside = -1e300
     for k in range(3):
@@ -115,47 +123,59 @@ def box_sdist(p, c, R, half):
 
 
 @numba.njit(**JIT)
-def box_closest_dir(p, c, R, half, u):
-    """Unit direction u (3,) from the box's closest point towards p (face normal if inside)."""
-    loc = np.empty(3)
-    for k in range(3):
-        loc[k] = R[0, k] * (p[0] - c[0]) + R[1, k] * (p[1] - c[1]) + R[2, k] * (p[2] - c[2])
-    diff = np.empty(3)
-    outside = False
-    for k in range(3):
-        cl = min(max(loc[k], -half[k]), half[k])
-        diff[k] = loc[k] - cl
-        if diff[k] != 0.0:
-            outside = True
-    if not outside:
-        kbest = 0
-        best = -1e300
-        for k in range(3):
-            e = abs(loc[k]) - half[k]
-            if e > best:
-                best = e
-                kbest = k
-        diff[:] = 0.0
-        diff[kbest] = 1.0 if loc[kbest] >= 0 else -1.0
-    n = np.sqrt(diff[0] ** 2 + diff[1] ** 2 + diff[2] ** 2)
-    for r in range(3):
-        u[r] = (R[r, 0] * diff[0] + R[r, 1] * diff[1] + R[r, 2] * diff[2]) / n
+def _off_box(loc, h):
+    """Offset (m) of a local coordinate ``loc`` from the box's slab [-h, h]."""
+    return loc - min(max(loc, -h), h)
 
 
 @numba.njit(**JIT)
-def min_proj(R, t, verts, start, count, u, best_v):
+def box_closest_dir(px, py, pz, c, R, half):
+    """Unit direction (x, y, z) from the box's closest point towards the point
+    (px, py, pz) (the face normal if it is inside)."""
+    l0 = R[0, 0] * (px - c[0]) + R[1, 0] * (py - c[1]) + R[2, 0] * (pz - c[2])
+    l1 = R[0, 1] * (px - c[0]) + R[1, 1] * (py - c[1]) + R[2, 1] * (pz - c[2])
+    l2 = R[0, 2] * (px - c[0]) + R[1, 2] * (py - c[1]) + R[2, 2] * (pz - c[2])
+    f0 = _off_box(l0, half[0])
+    f1 = _off_box(l1, half[1])
+    f2 = _off_box(l2, half[2])
+    if f0 == 0.0 and f1 == 0.0 and f2 == 0.0:  # inside: the face of least depth
+        kbest = 0
+        best = -1e300
+        if abs(l0) - half[0] > best:
+            best = abs(l0) - half[0]
+        if abs(l1) - half[1] > best:
+            best = abs(l1) - half[1]
+            kbest = 1
+        if abs(l2) - half[2] > best:
+            kbest = 2
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        if kbest == 0:
+            f0 = 1.0 if l0 >= 0 else -1.0
+        elif kbest == 1:
+            f1 = 1.0 if l1 >= 0 else -1.0
+        else:
+            f2 = 1.0 if l2 >= 0 else -1.0
+    n = np.sqrt(f0 ** 2 + f1 ** 2 + f2 ** 2)
+    return (
+        (R[0, 0] * f0 + R[0, 1] * f1 + R[0, 2] * f2) / n,
+        (R[1, 0] * f0 + R[1, 1] * f1 + R[1, 2] * f2) / n,
+        (R[2, 0] * f0 + R[2, 1] * f1 + R[2, 2] * f2) / n,
+    )
+
+
+@numba.njit(**JIT)
+def min_proj(R, t, verts, start, count, u0, u1, u2):
     """min (m) over the vertices verts[start : start + count] (their frame at pose (R, t))
-    of u . v in the world, for a unit direction u (3,); that vertex (world) into best_v."""
+    of u . v in the world, for a unit direction u = (u0, u1, u2)."""
     # u . (R v + t) = (R^T u) . v + u . t
-    a0 = R[0, 0] * u[0] + R[1, 0] * u[1] + R[2, 0] * u[2]
-    a1 = R[0, 1] * u[0] + R[1, 1] * u[1] + R[2, 1] * u[2]
-    a2 = R[0, 2] * u[0] + R[1, 2] * u[1] + R[2, 2] * u[2]
+    a0 = R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2
+    a1 = R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2
+    a2 = R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2
     best = 1e300
-    ib = start
     for i in range(start, start + count):
         d = a0 * verts[i, 0] + a1 * verts[i, 1] + a2 * verts[i, 2]
         if d < best:
             best = d
-            ib = i
-    to_world(R, t, verts[ib], best_v)
-    return best + u[0] * t[0] + u[1] * t[1] + u[2] * t[2]
+    return best + u0 * t[0] + u1 * t[1] + u2 * t[2]

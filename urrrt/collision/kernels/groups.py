@@ -41,13 +41,13 @@ def member_sphere_bound(cw, a, m, robot, obstacles, coarse_clearance, below):
     o = robot.outer[a]
     c, R, half = obstacles.box_c[m], obstacles.box_R[m], obstacles.box_half[m]
     rb = obstacles.box_round[m]
-    coarse = box_sdist(cw[o], c, R, half) - robot.outer_r[a] - rb
+    coarse = box_sdist(cw[o, 0], cw[o, 1], cw[o, 2], c, R, half) - robot.outer_r[a] - rb
     if coarse >= below or coarse > coarse_clearance:
         return coarse, o
     best = 1e300
     bs = robot.sphere_start[a]
     for s in range(robot.sphere_start[a], robot.sphere_start[a] + robot.sphere_count[a]):
-        d = box_sdist(cw[s], c, R, half) - robot.sphere_r[s] - rb
+        d = box_sdist(cw[s, 0], cw[s, 1], cw[s, 2], c, R, half) - robot.sphere_r[s] - rb
         if d < best:
             best = d
             bs = s
@@ -59,7 +59,8 @@ def group_box_bound(cw, a, b, robot, obstacles):
     """Lower bound (m, padding not subtracted) of the distance from robot geometry a to
     every member of group b: its outer sphere against the group's box."""
     gb = obstacles.group_box[b]
-    coarse = box_sdist(cw[robot.outer[a]], obstacles.box_c[gb], obstacles.box_R[gb],
+    o = robot.outer[a]
+    coarse = box_sdist(cw[o, 0], cw[o, 1], cw[o, 2], obstacles.box_c[gb], obstacles.box_R[gb],
                        obstacles.box_half[gb])
     return coarse - robot.outer_r[a]
 
@@ -86,12 +87,12 @@ def member_hull_bound(i, a, m, pad, s, model, ws, target):
     """GJK lower bound (m) of (distance - pad) from geometry a's hull to rounded box m at
     node i, started towards sphere s; stops once it reaches ``target``."""
     obstacles = model.obstacles
-    u = np.empty(3)
-    box_closest_dir(ws.sphere_w[i, s], obstacles.box_c[m], obstacles.box_R[m],
-                    obstacles.box_half[m], u)
+    cw = ws.sphere_w[i]
+    u0, u1, u2 = box_closest_dir(cw[s, 0], cw[s, 1], cw[s, 2], obstacles.box_c[m],
+                                 obstacles.box_R[m], obstacles.box_half[m])
     rb = obstacles.box_round[m]
-    d = gjk_lower_bound(PAIR_BOX, ws.geom_R[i], ws.geom_t[i], a, m, model.hulls, obstacles, u,
-                        GJK_TOL, target + rb + pad)
+    d = gjk_lower_bound(PAIR_BOX, ws.geom_R[i], ws.geom_t[i], a, m, model.hulls, obstacles, u0,
+                        u1, u2, GJK_TOL, target + rb + pad)
     return d - rb - pad
 
 
@@ -152,16 +153,15 @@ def surface_inside(i, a, m, lim, model, ws):
     obstacles, surface = model.obstacles, model.surface
     R, t = ws.geom_R[i, a], ws.geom_t[i, a]
     c, Rb, half = obstacles.box_c[m], obstacles.box_R[m], obstacles.box_half[m]
-    v = np.empty(3)
     first = surface.geom_group_start[a]
     for h in range(first, first + surface.geom_group_count[a]):
-        to_world(R, t, surface.group_c[h], v)
-        if box_sdist(v, c, Rb, half) - surface.group_r[h] >= lim:
+        x, y, z = to_world(R, t, surface.group_c, h)
+        if box_sdist(x, y, z, c, Rb, half) - surface.group_r[h] >= lim:
             continue
         start = surface.group_start[h]
         for k in range(start, start + surface.group_count[h]):
-            to_world(R, t, surface.v[k], v)
-            if box_sdist(v, c, Rb, half) < lim:
+            x, y, z = to_world(R, t, surface.v, k)
+            if box_sdist(x, y, z, c, Rb, half) < lim:
                 return True
     return False
 

@@ -45,25 +45,24 @@ def piece_bound(i, p, model, ws, target):
     fb, nb = pieces.piece_first[b], pieces.piece_count[b]
     cb = np.empty((nb, 3))
     for k in range(nb):
-        to_world(Rb, tb, pieces.center[fb + k], cb[k])
-    ca = np.empty(3)
-    u = np.empty(3)
+        cb[k, 0], cb[k, 1], cb[k, 2] = to_world(Rb, tb, pieces.center, fb + k)
     best = 1e300
     for qa in range(fa, fa + na):
-        to_world(Ra, ta, pieces.center[qa], ca)
+        ca0, ca1, ca2 = to_world(Ra, ta, pieces.center, qa)
         for k in range(nb):
             qb = fb + k
-            for r in range(3):
-                u[r] = ca[r] - cb[k, r]
-            s = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+            u0 = ca0 - cb[k, 0]
+            u1 = ca1 - cb[k, 1]
+            u2 = ca2 - cb[k, 2]
+            s = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
             s -= pieces.radius[qa] + pieces.radius[qb]
             need = min(target, best)
             if s >= need:
                 if s < best:
                     best = s
                 continue
-            d = gjk_core(True, Ra, ta, Rb, tb, ta, Ra, ta, pieces, qa, qb, u, PIECE_GJK_TOL,
-                         need)
+            d = gjk_core(True, Ra, ta, Rb, tb, ta, Ra, ta, pieces, qa, qb, u0, u1, u2,
+                         PIECE_GJK_TOL, need)
             if s > d:
                 d = s
             if d < best:
