@@ -301,7 +301,7 @@ def test_lever_arms_of_the_ur5(robot):
 
 
 def test_pairs_of_one_reach_class_have_the_same_reach_bound(robot):
-    """certify_motion computes one reach per class (kernels.certify.pair_reach reads only
+    """certify_motion computes one reach per class (kernels.certify.class_reaches reads only
     the pair's weight row and moving geometry): the pairs of a class must agree on both,
     two classes must not (else the grouping is not the finest), and a robot geometry's
     pairs with the obstacles share one class (what makes the classes few)."""

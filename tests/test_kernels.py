@@ -50,7 +50,10 @@ def _bounded_configs(scene, ws, n, seed):
 
 def _hull_bound(model, ws, p):
     """The kernel's tighter bound (exact floor, converged GJK) of pair p at node 0."""
-    return plane_bound(0, p, model, ws, np.inf)
+    pairs = model.pairs
+    return plane_bound(pairs.kind[p], pairs.a[p], pairs.b[p], pairs.padding[p], ws.geom_R[0],
+                       ws.geom_t[0], ws.sphere_w[0], ws.arg_s[0, p], ws.arg_u[0, p], model.hulls,
+                       model.obstacles, np.inf)
 
 
 def test_hill_climbing_support_equals_brute_force(scene):

@@ -652,7 +652,7 @@ def pack_pairs(scene, slots: dict[int, tuple[int, int]], lever: np.ndarray) -> k
 def reach_classes(weight: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(P,) int64 class of each pair and (C,) int64 first pair of each class: the pairs
     with equal ``weight`` rows ((P, J) m/rad) and ``moving`` geometries ((P,) int64),
-    whose reach along a segment (``kernels.certify.pair_reach``) is the same number."""
+    whose reach along a segment (``kernels.certify.class_reaches``) is the same number."""
     if len(moving) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     key = np.column_stack([weight, moving.astype(float)])

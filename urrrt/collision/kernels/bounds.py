@@ -22,7 +22,6 @@ from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, min_pro
 from urrrt.collision.kernels.gjk import GJK_TOL, gjk_lower_bound
 from urrrt.collision.kernels.groups import (
     group_box_bound,
-    group_hull_bound,
     group_members_sphere_bound,
     group_vertex_inside,
     surface_inside,
@@ -174,35 +173,30 @@ def group_members(i, p, model, ws):
 
 
 @numba.njit(**JIT_INLINE)
-def plane_bound(i, p, model, ws, target):
-    """Tighter lower bound (m) of (distance - padding) of pair p at node i, whose sphere
-    bounds are set: exact for a floor, GJK on the hulls otherwise.
+def plane_bound(kind, a, b, pad, gR, gt, cw, sa, su, hulls, obstacles, target):
+    """Tighter lower bound (m) of (distance - padding ``pad``) of a pair of this kind
+    (not PAIR_GROUP: :func:`~urrrt.collision.kernels.groups.group_hull_bound`) between
+    robot geometry a and b at a node whose sphere bounds are set: exact for a floor, GJK
+    on the hulls otherwise.  gR (G, 3, 3), gt (G, 3), cw (S, 3): the node's geometry
+    poses and sphere centres; sa, su: the pair's nearest spheres (``ws.arg_s``,
+    ``ws.arg_u``).
 
+    Takes the arrays it reads, not the Model and Workspace: numba counts a reference of
+    every array of the arguments of an inlined call each time it runs.
     GJK stops early once the bound reaches ``target`` (m): more is not needed now.
     """
-    pairs, obstacles, hulls = model.pairs, model.obstacles, model.hulls
-    gR, gt, cw = ws.geom_R[i], ws.geom_t[i], ws.sphere_w[i]
-    a = pairs.a[p]
-    b = pairs.b[p]
-    kind = pairs.kind[p]
-    pad = pairs.padding[p]
-    if kind == PAIR_GROUP:
-        return group_hull_bound(i, p, model, ws, target, COARSE_CLEARANCE)
     if kind == PAIR_PLANE:  # exact for a horizontal floor: lowest vertex
         low = min_proj(gR[a], gt[a], hulls.v, hulls.geom_start[a], hulls.geom_count[a],
                        0.0, 0.0, 1.0)
         return low - obstacles.plane_z[b] - pad
     if kind == PAIR_BOX:
         # initial direction: from the obstacle's closest point to the nearest sphere
-        s = ws.arg_s[i, p]
-        u0, u1, u2 = box_closest_dir(cw[s, 0], cw[s, 1], cw[s, 2], obstacles.box_c[b],
+        u0, u1, u2 = box_closest_dir(cw[sa, 0], cw[sa, 1], cw[sa, 2], obstacles.box_c[b],
                                      obstacles.box_R[b], obstacles.box_half[b])
         rb = obstacles.box_round[b]
         d = gjk_lower_bound(PAIR_BOX, gR, gt, a, b, hulls, obstacles, u0, u1, u2, GJK_TOL,
                             target + rb + pad)
         return d - rb - pad
-    sa = ws.arg_s[i, p]
-    su = ws.arg_u[i, p]
     d = gjk_lower_bound(PAIR_SELF, gR, gt, a, b, hulls, obstacles, cw[sa, 0] - cw[su, 0],
                         cw[sa, 1] - cw[su, 1], cw[sa, 2] - cw[su, 2], GJK_TOL, target + pad)
     return d - pad

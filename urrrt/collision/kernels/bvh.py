@@ -215,15 +215,16 @@ def mesh_bound(R, t, bvh, g, obstacles, b, need, hit, stats):
 
 
 @numba.njit(**JIT_INLINE)
-def has_mesh_bound(p, model):
-    """True if pair p is a robot mesh against a rounded box (the exact mesh tier applies).
+def has_mesh_bound(kind, a, geom_root):
+    """True if a pair of this kind of robot geometry a is a robot mesh against a rounded
+    box (the exact mesh tier applies); ``geom_root``: ``BvhPack.geom_root``.
 
     Self pairs (mesh against mesh) are left to coal: the arm's links face each other
     along large areas a few mm apart, where a walk of two sphere trees must test
     thousands of triangle pairs (on one bookshelf plan, a budget of 1,500 triangle pairs
     ran out in 6,551 of 7,082 such walks, and coal was still needed).
     """
-    return model.pairs.kind[p] == PAIR_BOX and model.bvh.geom_root[model.pairs.a[p]] >= 0
+    return kind == PAIR_BOX and geom_root[a] >= 0
 
 
 @numba.njit(**JIT_INLINE)

@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 from urrrt.collision.kernels.bounds import (
+    COARSE_CLEARANCE,
     cell_floor,
     group_members,
     plane_bound,
@@ -29,6 +30,7 @@ from urrrt.collision.kernels.bounds import (
 )
 from urrrt.collision.kernels.bvh import has_mesh_bound, pair_mesh_bound
 from urrrt.collision.kernels.geometry import geom_poses
+from urrrt.collision.kernels.groups import group_hull_bound
 from urrrt.collision.kernels.layout import (
     COLLIDES,
     FREE,
@@ -101,7 +103,10 @@ def eval_node(i, model, ws):
     robot, pairs = model.robot, model.pairs
     stats, state = ws.stats, ws.state
     lb, refined = ws.lb, ws.refined
-    bound_node(i, model, ws)
+    # bound_node's two calls, not bound_node: an inlined call counts a reference of every
+    # array of its arguments (here the whole model and workspace) each time it runs
+    geom_poses(ws.q[i], robot, ws.geom_R[i], ws.geom_t[i], ws.axis_dir[i], ws.axis_point[i])
+    sphere_bounds(i, model, ws)
     stats[STAT_CONFIGS] += 1
     g_joint, g_outer, g_outer_r = robot.geom_joint, robot.outer, robot.outer_r
     nj = robot.joint_R.shape[0]
@@ -171,16 +176,23 @@ def refine(i, p, model, ws, target):
         return lb[i, p]
     if tier[i, p] == TIER_GROUP_BOX and group_members(i, p, model, ws) >= target:
         return lb[i, p]
+    pairs = model.pairs
+    kind, a, b = pairs.kind[p], pairs.a[p], pairs.b[p]
     if tier[i, p] == TIER_SPHERES:
         stats[STAT_HULL_BOUNDS] += 1
-        d = plane_bound(i, p, model, ws, target)
+        if kind == PAIR_GROUP:
+            d = group_hull_bound(i, p, model, ws, target, COARSE_CLEARANCE)
+        else:  # the arrays plane_bound reads, not the model and workspace (see there)
+            d = plane_bound(kind, a, b, pairs.padding[p], ws.geom_R[i], ws.geom_t[i],
+                            ws.sphere_w[i], ws.arg_s[i, p], ws.arg_u[i, p], model.hulls,
+                            model.obstacles, target)
         if d > lb[i, p]:
             lb[i, p] = d
         if d >= target:
             return lb[i, p]
         tier[i, p] = TIER_HULL  # converged short of the target (or the hulls overlap)
-    self_pieces = has_piece_bound(p, model)
-    if lb[i, p] > 0.0 or not (self_pieces or has_mesh_bound(p, model)):
+    self_pieces = has_piece_bound(kind, a, b, model.pieces.piece_count)
+    if lb[i, p] > 0.0 or not (self_pieces or has_mesh_bound(kind, a, model.bvh.geom_root)):
         # the mesh walk costs up to a coal query: only where the pair is not yet clear
         refined[i, p] = True
         return lb[i, p]
@@ -203,26 +215,31 @@ def refine(i, p, model, ws, target):
     return lb[i, p]
 
 
-@numba.njit(**JIT_INLINE)
-def pair_reach(p, i, j, dq, W, p_hi, n_r):
-    """Bound (m) on how far any point of pair p moves (relative to the pair's other side)
-    along the segment between nodes i and j, whose joint steps are dq (J,) rad.
+@numba.njit(**JIT)
+def class_reaches(class_pair, i, j, dq, W, p_hi, n_r, out):
+    """out[c]: bound (m) on how far any point of pair class_pair[c] moves (relative to the
+    pair's other side) along the segment between nodes i and j, whose joint steps are
+    dq (J,) rad.
 
     |motion| <= sum_k dq_k * lever_k, lever_k = min(global bound W[p, k], axis distance at
     either end + half the drift that the later joints can add along the segment).  The
     levers hold at every point of the segment, so half the segment moves half as far.
+    One call for all the classes: an inlined call per class would count a reference of
+    each of its arrays per class.
     """
-    g = p_hi[p]
-    reach = 0.0
-    drift = 0.0
-    for k in range(dq.shape[0] - 1, -1, -1):
-        w = W[p, k]
-        if w == 0.0:
-            continue
-        rk = min(n_r[i, g, k], n_r[j, g, k]) + 0.5 * drift
-        reach += dq[k] * min(w, rk)
-        drift += w * dq[k]
-    return reach
+    for c in range(class_pair.shape[0]):
+        p = class_pair[c]
+        g = p_hi[p]
+        reach = 0.0
+        drift = 0.0
+        for k in range(dq.shape[0] - 1, -1, -1):
+            w = W[p, k]
+            if w == 0.0:
+                continue
+            rk = min(n_r[i, g, k], n_r[j, g, k]) + 0.5 * drift
+            reach += dq[k] * min(w, rk)
+            drift += w * dq[k]
+        out[c] = reach
 
 
 @numba.njit(**JIT)
@@ -360,8 +377,7 @@ def certify_motion(qa, qb, args, min_step, refine_gap, resume):
             dq[k] = abs(nq[j, k] - nq[i, k])
             if dq[k] > dmax:
                 dmax = dq[k]
-        for c in range(class_pair.shape[0]):
-            class_reach[c] = pair_reach(class_pair[c], i, j, dq, W, p_hi, n_r)
+        class_reaches(class_pair, i, j, dq, W, p_hi, n_r, class_reach)
         open_pair = False
         for p in range(P):
             if always_free[p]:

@@ -26,10 +26,10 @@ PIECE_GJK_TOL = 1e-4
 
 
 @numba.njit(**JIT_INLINE)
-def has_piece_bound(p, model):
-    """True if pair p is a self pair of two meshes that have convex pieces."""
-    pairs, count = model.pairs, model.pieces.piece_count
-    return pairs.kind[p] == PAIR_SELF and count[pairs.a[p]] > 0 and count[pairs.b[p]] > 0
+def has_piece_bound(kind, a, b, piece_count):
+    """True if a pair of this kind between geometries a and b is a self pair of two meshes
+    that have convex pieces (``piece_count``: ``PiecePack.piece_count``)."""
+    return kind == PAIR_SELF and piece_count[a] > 0 and piece_count[b] > 0
 
 
 @numba.njit(**JIT_INLINE)
