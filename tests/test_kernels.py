@@ -50,22 +50,24 @@ def _bounded_configs(scene, ws, n, seed):
 
 def _hull_bound(model, ws, p):
     """The kernel's tighter bound (exact floor, converged GJK) of pair p at node 0."""
-    return plane_bound(0, p, model, ws, np.inf)
+    pairs = model.pairs
+    return plane_bound(pairs.kind[p], pairs.a[p], pairs.b[p], pairs.padding[p], ws.geom_R[0],
+                       ws.geom_t[0], ws.sphere_w[0], ws.arg_s[0, p], ws.arg_u[0, p], model.hulls,
+                       model.obstacles, np.inf)
 
 
 def test_hill_climbing_support_equals_brute_force(scene):
     """On a convex polytope a vertex no neighbour improves on is the maximum."""
     hulls = scene.checker.model.hulls
     rng = np.random.default_rng(3)
-    out = np.empty(3)
     R, t = np.eye(3), np.zeros(3)
     for g in range(len(hulls.geom_start)):
         verts = hulls.v[hulls.geom_start[g] : hulls.geom_start[g] + hulls.geom_count[g]]
         for _ in range(200):
             d = rng.normal(size=3)
             warm = hulls.geom_start[g] + rng.integers(hulls.geom_count[g])
-            hull_support(R, t, hulls, g, d, out, warm)
-            assert out @ d == pytest.approx(np.max(verts @ d), abs=1e-12)
+            _, *out = hull_support(R, t, hulls, g, d[0], d[1], d[2], warm)
+            assert np.array(out) @ d == pytest.approx(np.max(verts @ d), abs=1e-12)
 
 
 def test_gjk_bound_never_exceeds_coal_hull_distance_and_is_tight(scene):
