@@ -13,6 +13,9 @@ Every problem is checked, on the values written to the file (obstacles rounded t
 * both are at least :data:`OBSTACLE_CLEARANCE` from every obstacle (exact coal distance
   of the moving links, :class:`~urrrt.collision.clearance.ObstacleClearance`) and at
   least :data:`SELF_CLEARANCE` from self-contact;
+* at both, no link, tool or obstacle lies wholly inside another's closed solid
+  (:func:`~urrrt.collision.containment.contained`: the surfaces are apart, so the checks
+  above pass, but no motion reaches or leaves such a configuration);
 * the straight joint-space segment from start to goal collides (checked every
   :data:`SEGMENT_STEP` rad), so start and goal differ and no problem is trivial.
 
@@ -32,6 +35,7 @@ import numpy as np
 
 from urrrt.bench.families import BUILDERS, FAMILIES, Candidates
 from urrrt.collision.clearance import ObstacleClearance
+from urrrt.collision.containment import contained
 from urrrt.collision.scene import Scene
 from urrrt.collision.shapes import Box
 from urrrt.errors import SceneError, UrrrtError
@@ -89,11 +93,13 @@ class _Judge:
 
     def free(self, q: np.ndarray) -> bool:
         """q is in the limits, collision-free, >= OBSTACLE_CLEARANCE from every obstacle
-        and >= SELF_CLEARANCE from self-contact (all exact)."""
+        and >= SELF_CLEARANCE from self-contact (all exact), and no solid lies inside
+        another (:func:`~urrrt.collision.containment.contained`)."""
         if not self._margin.is_valid(q) or not self.scene.is_valid(q):
             return False
         return (self._distance(q)[0] >= OBSTACLE_CLEARANCE
-                and self.scene.clearance(q).distance >= SELF_CLEARANCE)
+                and self.scene.clearance(q).distance >= SELF_CLEARANCE
+                and not contained(self.scene, q))
 
     def segment_collides(self, q_a: np.ndarray, q_b: np.ndarray) -> bool:
         return not self.scene.dense_check(np.array([q_a, q_b]), step=SEGMENT_STEP).ok

@@ -16,6 +16,7 @@ from enum import Enum
 
 import numpy as np
 
+from urrrt.collision.containment import contained
 from urrrt.errors import UrrrtError
 from urrrt.planning.compiled import compiled_rrt_connect
 from urrrt.planning.restart import with_restarts
@@ -152,6 +153,19 @@ def sample_box(lo: np.ndarray, hi: np.ndarray, start: np.ndarray, goals: np.ndar
             np.minimum(hi, ends.max(axis=0) + margin))
 
 
+def _why_invalid(scene, checker, q: np.ndarray) -> str:
+    """Why the end q (6,) rad of a motion is invalid ("" when valid): outside the limits,
+    in collision, or one solid wholly inside another (:mod:`urrrt.collision.containment`;
+    a certified motion cannot leave that state, so only the ends are tested)."""
+    if not checker.is_valid(q):
+        return scene.explain(q)
+    inside = contained(scene, q)
+    if inside:
+        return ("one solid inside another (surfaces apart, so the collision check passes; "
+                "no motion can get out): " + "; ".join(str(c) for c in inside))
+    return ""
+
+
 def plan(
     scene,
     start: np.ndarray,
@@ -208,11 +222,13 @@ def plan(
             settings,
         )
 
-    if not checker.is_valid(start):
-        return fail(PlanStatus.START_INVALID, "start is invalid: " + scene.explain(start))
-    valid_goals = [g for g in goals if checker.is_valid(g)]
+    start_why = _why_invalid(scene, checker, start)
+    if start_why:
+        return fail(PlanStatus.START_INVALID, "start is invalid: " + start_why)
+    goal_why = [_why_invalid(scene, checker, g) for g in goals]
+    valid_goals = [g for g, why in zip(goals, goal_why, strict=True) if not why]
     if not valid_goals:
-        reasons = "; ".join(f"goal {i}: {scene.explain(g)}" for i, g in enumerate(goals))
+        reasons = "; ".join(f"goal {i}: {why}" for i, why in enumerate(goal_why))
         return fail(PlanStatus.GOAL_INVALID, "no goal is valid: " + reasons)
     vgoals = np.array(valid_goals)
 
