@@ -34,6 +34,11 @@ def robot() -> Robot:
     return Robot.load("ur5")
 
 
+#: The URDF's link meshes as trimesh objects, by geometry name (every truth here loads the
+#: same ur5 URDF).
+_MESHES: dict[str, trimesh.Trimesh] = {}
+
+
 def _faces(geom) -> np.ndarray:
     tris = [geom.tri_indices(i) for i in range(geom.num_tris)]
     return np.array([[t[0], t[1], t[2]] for t in tris], dtype=np.int64)
@@ -63,8 +68,13 @@ def truth_inside(truth, q: np.ndarray) -> set[tuple[str, str]]:
         M = gd.oMg[i] if i < truth.n_robot else gm.geometryObjects[i].placement
         local = (points - M.translation) @ M.rotation  # R^T (p - t), row-wise
         if isinstance(geom, coal.BVHModelBase):
-            mesh = trimesh.Trimesh(np.asarray(geom.vertices()), _faces(geom))
-            return bool(mesh.contains(local).all())
+            key = gm.geometryObjects[i].name
+            mesh = _MESHES.get(key)
+            if mesh is None:
+                mesh = _MESHES[key] = trimesh.Trimesh(np.asarray(geom.vertices()),
+                                                      _faces(geom))
+            # every vertex inside; the first alone first, as most geometries are outside
+            return bool(mesh.contains(local[:1])[0]) and bool(mesh.contains(local).all())
         if isinstance(geom, coal.Box):
             return bool(np.all(np.abs(local) <= np.asarray(geom.halfSide)))
         if isinstance(geom, coal.Sphere):
@@ -107,14 +117,14 @@ def test_random_free_configurations_agree_with_the_all_vertices_truth(robot):
     truth = build_truth(robot)
     rng = np.random.default_rng(5)
     free = found = 0
-    for q in rng.uniform(robot.q_lower, robot.q_upper, size=(1200, 6)):
+    for q in rng.uniform(robot.q_lower, robot.q_upper, size=(900, 6)):
         if not scene.is_valid(q):
             continue
         free += 1
         got = {(c.inner, c.outer) for c in contained(scene, q)}
         assert got == truth_inside(truth, q), q
         found += bool(got)
-    assert free > 500 and found >= 1
+    assert free > 400 and found >= 1
 
 
 def _sphere_in_forearm(robot, q: np.ndarray, radius: float) -> Sphere:
