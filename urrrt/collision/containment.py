@@ -107,6 +107,52 @@ def point_inside(geom, p: np.ndarray, center: np.ndarray, half: np.ndarray) -> b
     return False
 
 
+@dataclass(frozen=True, eq=False)
+class _Static:
+    """What :func:`contained` needs of a scene that does not depend on q."""
+
+    objs: tuple  # every geometry object (Scene.geometry_objects)
+    points: np.ndarray  # (G, 3) m, one surface point per geometry, its frame (0: none)
+    has_point: np.ndarray  # (G,) bool
+    center: np.ndarray  # (G, 3) m, local box centres
+    half: np.ndarray  # (G, 3) m, local box half extents (inf: unbounded)
+    R: np.ndarray  # (G, 3, 3) rotations, the obstacles' filled in
+    t: np.ndarray  # (G, 3) m translations, the obstacles' filled in
+    pairs: np.ndarray  # (P, 2) geometry indices of the checked pairs
+    inner: np.ndarray  # (2P,) both orders: pairs[:, 0] then pairs[:, 1]
+    outer: np.ndarray  # (2P,)
+
+
+#: Per Scene (kept while it lives; a Scene is read-only, so never stale).
+_SCENES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _static(scene) -> _Static:
+    st = _SCENES.get(scene)
+    if st is not None:
+        return st
+    from urrrt.collision.pairs import local_box
+
+    objs = scene.geometry_objects
+    n_robot = scene.n_robot_geoms
+    robot_c, robot_h = scene._boxes  # the robot geometries' local boxes
+    obstacle_boxes = [local_box(o.geometry) for o in objs[n_robot:]]
+    center = np.concatenate([robot_c, np.array([c for c, _ in obstacle_boxes]).reshape(-1, 3)])
+    half = np.concatenate([robot_h, np.array([h for _, h in obstacle_boxes]).reshape(-1, 3)])
+    points = [surface_point(o.geometry) for o in objs]
+    R = np.zeros((len(objs), 3, 3))
+    t = np.zeros((len(objs), 3))
+    poses = scene.obstacle_geometry.poses
+    R[n_robot:], t[n_robot:] = poses[:, :3, :3], poses[:, :3, 3]
+    pairs = np.array(scene.collision_pairs, dtype=np.int64).reshape(-1, 2)
+    st = _Static(objs, np.array([np.zeros(3) if p is None else p for p in points]).reshape(-1, 3),
+                 np.array([p is not None for p in points], dtype=bool), center, half, R, t,
+                 pairs, np.concatenate([pairs[:, 0], pairs[:, 1]]),
+                 np.concatenate([pairs[:, 1], pairs[:, 0]]))
+    _SCENES[scene] = st
+    return st
+
+
 def contained(scene, q: np.ndarray) -> list[Inside]:
     """Every checked collision pair of ``scene`` (self, tool and robot-obstacle pairs, as
     ``scene.collision_pairs`` lists them) where one geometry lies inside the other's
@@ -117,35 +163,21 @@ def contained(scene, q: np.ndarray) -> list[Inside]:
     of every pair in both directions; an exact test (trimesh's ray test for a mesh) only
     for a point inside the other's box.
     """
-    from urrrt.collision.pairs import local_box
-
-    gm = scene.geom_model
-    n_robot = scene.n_robot_geoms
-    objs = scene.geometry_objects
-    data = scene.robot.model.createData()
-    gd = pin.GeometryData(gm)
-    pin.updateGeometryPlacements(scene.robot.model, data, gm, gd, np.asarray(q, dtype=float))
-    R = np.empty((len(objs), 3, 3))
-    t = np.empty((len(objs), 3))
-    for g in range(n_robot):
-        R[g], t[g] = gd.oMg[g].rotation, gd.oMg[g].translation
-    poses = scene.obstacle_geometry.poses
-    R[n_robot:], t[n_robot:] = poses[:, :3, :3], poses[:, :3, 3]
-    robot_c, robot_h = scene._boxes  # the robot geometries' local boxes
-    obstacle_boxes = [local_box(o.geometry) for o in objs[n_robot:]]
-    center = np.concatenate([robot_c, np.array([c for c, _ in obstacle_boxes]).reshape(-1, 3)])
-    half = np.concatenate([robot_h, np.array([h for _, h in obstacle_boxes]).reshape(-1, 3)])
-    points = [surface_point(o.geometry) for o in objs]
-    has_point = np.array([p is not None for p in points])
-    local_p = np.array([np.zeros(3) if p is None else p for p in points]).reshape(-1, 3)
-    world_p = np.einsum("gij,gj->gi", R, local_p) + t
-
-    pairs = np.array(scene.collision_pairs, dtype=np.int64).reshape(-1, 2)
-    inner = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    outer = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    st = _static(scene)
+    model = scene.robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
+    R, t = st.R.copy(), st.t.copy()
+    for g in range(scene.n_robot_geoms):
+        M = data.oMi[st.objs[g].parentJoint] * st.objs[g].placement
+        R[g], t[g] = M.rotation, M.translation
+    world_p = np.einsum("gij,gj->gi", R, st.points) + t
+    pairs, inner, outer = st.pairs, st.inner, st.outer
+    center, half = st.center, st.half
     # the inner surface point in the outer geometry's frame: R^T (p - t)
     p_out = np.einsum("kji,kj->ki", R[outer], world_p[inner] - t[outer])
-    near = has_point[inner] & np.all(np.abs(p_out - center[outer]) <= half[outer], axis=1)
+    near = st.has_point[inner] & np.all(np.abs(p_out - center[outer]) <= half[outer], axis=1)
+    objs = st.objs
     found: list[Inside] = []
     seen: set[int] = set()
     for i in np.flatnonzero(near).tolist():
