@@ -21,12 +21,7 @@ from urrrt.collision.checker import MotionChecker, hull_model
 from urrrt.collision.kernels import layout
 from urrrt.collision.kernels.bounds import plane_bound
 from urrrt.collision.kernels.cache import DIGEST_NAME, drop_stale
-from urrrt.collision.kernels.geometry import (
-    box_scalars,
-    box_sdist,
-    box_sdist_scalars,
-    geom_poses,
-)
+from urrrt.collision.kernels.geometry import geom_poses
 from urrrt.collision.kernels.gjk import GJK_TOL, hull_support
 from urrrt.collision.pairs import PairQueries
 from urrrt.collision.scene import Scene
@@ -94,32 +89,6 @@ def test_gjk_bound_never_exceeds_coal_hull_distance_and_is_tight(scene):
             checked += 1
     assert checked > 1000
     assert max(gaps) <= GJK_TOL + 1e-9  # converged bounds are within the tolerance
-
-
-def test_box_distance_from_scalars_is_the_signed_distance_to_the_box():
-    """box_sdist_scalars (the sphere bounds' box distance) against the signed distance
-    computed in the box's frame with numpy, and bit-equal to box_sdist on the arrays."""
-    rng = np.random.default_rng(11)
-    n = 40
-    c = rng.uniform(-1.0, 1.0, (n, 3))
-    R = np.array([pin.exp3(rng.normal(size=3)) for _ in range(n)])
-    half = rng.uniform(0.05, 0.5, (n, 3))
-    inside = outside = 0
-    for _ in range(400):
-        b = int(rng.integers(n))
-        p = c[b] + rng.uniform(-1.0, 1.0, 3)
-        loc = R[b].T @ (p - c[b])
-        excess = np.abs(loc) - half[b]
-        if np.all(excess <= 0.0):
-            truth = excess.max()
-            inside += 1
-        else:
-            truth = np.linalg.norm(np.maximum(excess, 0.0))
-            outside += 1
-        d = box_sdist_scalars(p[0], p[1], p[2], box_scalars(c, R, half, b))
-        assert d == pytest.approx(truth, abs=1e-12)
-        assert d == box_sdist(p[0], p[1], p[2], c[b], R[b], half[b])
-    assert inside > 0 and outside > 0
 
 
 def test_floor_bound_is_the_lowest_mesh_vertex():

@@ -18,12 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.geometry import (
-    box_closest_dir,
-    box_scalars,
-    box_sdist_scalars,
-    min_proj,
-)
+from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, min_proj, to_world
 from urrrt.collision.kernels.gjk import GJK_TOL, gjk_lower_bound
 from urrrt.collision.kernels.groups import (
     group_box_bound,
@@ -46,26 +41,20 @@ COARSE_CLEARANCE = 0.25
 
 
 @numba.njit(**JIT_INLINE)
-def sphere_bounds(i, q, geom_R, geom_t, sphere_w, lb, arg_s, arg_u, tier, robot, obstacles,
-                  pairs):
-    """Sphere lower bounds lb[i] (P,) m of (distance - padding) at node i, whose
-    geometry poses geom_R[i], geom_t[i] are set (or the pair's floor over the joint
-    limits, if larger); also the world sphere centres sphere_w[i] and the minimising
-    spheres arg_s[i], arg_u[i] (-1 but for self pairs).  q, geom_R ... tier: the
-    Workspace's arrays of those names (all nodes); robot, obstacles, pairs: the Model's
-    packs.
+def sphere_bounds(i, model, ws):
+    """Sphere lower bounds ws.lb[i] (P,) m of (distance - padding) at node i, whose
+    geometry poses are set (or the pair's floor over the joint limits, if larger); also
+    the world sphere centres ws.sphere_w[i] and the minimising spheres ws.arg_s[i],
+    ws.arg_u[i] (-1 but for self pairs).
 
     A PAIR_GROUP pair whose group box is within ``COARSE_CLEARANCE`` of the outer sphere
-    gets only that box's bound here and tier[i, p] = TIER_GROUP_BOX: its members are
+    gets only that box's bound here and ws.tier[i, p] = TIER_GROUP_BOX: its members are
     bounded when the bound is needed (:func:`group_members`); every other pair gets
     TIER_SPHERES.
-
-    Takes the workspace's arrays, not the Model and Workspace, reads the poses by full
-    index and a box as scalars (``geometry.box_scalars``): numba counts a reference of
-    every array of an inlined call's arguments, of every row view and of every array
-    handed to a call, and this runs for every sphere and pair of every configuration.
     """
-    cw, lbi, a_s, a_u, ti = sphere_w[i], lb[i], arg_s[i], arg_u[i], tier[i]
+    robot, obstacles, pairs = model.robot, model.obstacles, model.pairs
+    gR, gt = ws.geom_R[i], ws.geom_t[i]
+    cw, lb, arg_s, arg_u, tier = ws.sphere_w[i], ws.lb[i], ws.arg_s[i], ws.arg_u[i], ws.tier[i]
     s_geom, s_c, s_r = robot.sphere_geom, robot.sphere_c, robot.sphere_r
     g_start, g_count = robot.sphere_start, robot.sphere_count
     g_outer, g_outer_r = robot.outer, robot.outer_r
@@ -75,35 +64,29 @@ def sphere_bounds(i, q, geom_R, geom_t, sphere_w, lb, arg_s, arg_u, tier, robot,
         obstacles.box_half,
         obstacles.box_round,
     )
-    pl_z, group_box = obstacles.plane_z, obstacles.group_box
-    p_a, p_b, p_kind, p_floor, p_pad = pairs.a, pairs.b, pairs.kind, pairs.floor, pairs.padding
-    for s in range(s_geom.shape[0]):  # geometry.to_world at full indices
+    pl_z = obstacles.plane_z
+    for s in range(s_geom.shape[0]):
         g = s_geom[s]
-        cw[s, 0] = (geom_t[i, g, 0] + geom_R[i, g, 0, 0] * s_c[s, 0]
-                    + geom_R[i, g, 0, 1] * s_c[s, 1] + geom_R[i, g, 0, 2] * s_c[s, 2])
-        cw[s, 1] = (geom_t[i, g, 1] + geom_R[i, g, 1, 0] * s_c[s, 0]
-                    + geom_R[i, g, 1, 1] * s_c[s, 1] + geom_R[i, g, 1, 2] * s_c[s, 2])
-        cw[s, 2] = (geom_t[i, g, 2] + geom_R[i, g, 2, 0] * s_c[s, 0]
-                    + geom_R[i, g, 2, 1] * s_c[s, 1] + geom_R[i, g, 2, 2] * s_c[s, 2])
-    for p in range(p_kind.shape[0]):
-        a = p_a[p]
-        b = p_b[p]
-        kind = p_kind[p]
+        cw[s, 0], cw[s, 1], cw[s, 2] = to_world(gR[g], gt[g], s_c, s)
+    for p in range(pairs.kind.shape[0]):
+        a = pairs.a[p]
+        b = pairs.b[p]
+        kind = pairs.kind[p]
         best = 1e300
         bs = g_start[a]
         bu = -1
-        ti[p] = TIER_SPHERES
+        tier[p] = TIER_SPHERES
         if kind == PAIR_BOX:
             rb = o_round[b]
-            box = box_scalars(o_c, o_R, o_half, b)
+            oc, oR, oh = o_c[b], o_R[b], o_half[b]
             o = g_outer[a]
-            coarse = box_sdist_scalars(cw[o, 0], cw[o, 1], cw[o, 2], box) - g_outer_r[a] - rb
+            coarse = box_sdist(cw[o, 0], cw[o, 1], cw[o, 2], oc, oR, oh) - g_outer_r[a] - rb
             if coarse > COARSE_CLEARANCE:
                 best = coarse
                 bs = o
             else:
                 for s in range(g_start[a], g_start[a] + g_count[a]):
-                    d = box_sdist_scalars(cw[s, 0], cw[s, 1], cw[s, 2], box) - s_r[s] - rb
+                    d = box_sdist(cw[s, 0], cw[s, 1], cw[s, 2], oc, oR, oh) - s_r[s] - rb
                     if d < best:
                         best = d
                         bs = s
@@ -114,11 +97,10 @@ def sphere_bounds(i, q, geom_R, geom_t, sphere_w, lb, arg_s, arg_u, tier, robot,
                     best = d
                     bs = s
         elif kind == PAIR_GROUP:  # the members only when needed: group_members
+            best = group_box_bound(cw, a, b, robot, obstacles)
             bs = g_outer[a]
-            best = group_box_bound(cw, bs, g_outer_r[a],
-                                   box_scalars(o_c, o_R, o_half, group_box[b]))
             if best <= COARSE_CLEARANCE:
-                ti[p] = TIER_GROUP_BOX
+                tier[p] = TIER_GROUP_BOX
         else:  # PAIR_SELF
             oa = g_outer[a]
             ob = g_outer[b]
@@ -141,15 +123,15 @@ def sphere_bounds(i, q, geom_R, geom_t, sphere_w, lb, arg_s, arg_u, tier, robot,
                         best = d
                         bs = s
                         bu = u
-        lbi[p] = max(best, p_floor[p]) - p_pad[p]
-        a_s[p] = bs
-        a_u[p] = bu
-    f_joint, f_cells, q_lo, q_hi = pairs.floor_joint, pairs.floor_cells, robot.q_lo, robot.q_hi
-    for p in range(p_kind.shape[0]):  # the piecewise floors (a few self pairs)
-        k = f_joint[p]
+        lb[p] = max(best, pairs.floor[p]) - pairs.padding[p]
+        arg_s[p] = bs
+        arg_u[p] = bu
+    q = ws.q[i]
+    for p in range(pairs.kind.shape[0]):  # the piecewise floors (a few self pairs)
+        k = pairs.floor_joint[p]
         if k >= 0:
-            f = cell_floor(f_cells[p], q_lo[k], q_hi[k], q[i, k], q[i, k])
-            lbi[p] = max(lbi[p], f - p_pad[p])
+            f = cell_floor(pairs.floor_cells[p], robot.q_lo[k], robot.q_hi[k], q[k], q[k])
+            lb[p] = max(lb[p], f - pairs.padding[p])
 
 
 @numba.njit(**JIT_INLINE)

@@ -84,8 +84,7 @@ EVAL_TARGET = 0.02
 def bound_node(i, model, ws):
     """FK and sphere bounds of node i (configuration ws.q[i]) into its workspace rows."""
     geom_poses(ws.q[i], model.robot, ws.geom_R[i], ws.geom_t[i], ws.axis_dir[i], ws.axis_point[i])
-    sphere_bounds(i, ws.q, ws.geom_R, ws.geom_t, ws.sphere_w, ws.lb, ws.arg_s, ws.arg_u, ws.tier,
-                  model.robot, model.obstacles, model.pairs)
+    sphere_bounds(i, model, ws)
 
 
 @numba.njit(**JIT)
@@ -107,8 +106,7 @@ def eval_node(i, model, ws):
     # bound_node's two calls, not bound_node: an inlined call counts a reference of every
     # array of its arguments (here the whole model and workspace) each time it runs
     geom_poses(ws.q[i], robot, ws.geom_R[i], ws.geom_t[i], ws.axis_dir[i], ws.axis_point[i])
-    sphere_bounds(i, ws.q, ws.geom_R, ws.geom_t, ws.sphere_w, lb, ws.arg_s, ws.arg_u, ws.tier,
-                  robot, model.obstacles, pairs)
+    sphere_bounds(i, model, ws)
     stats[STAT_CONFIGS] += 1
     g_joint, g_outer, g_outer_r = robot.geom_joint, robot.outer, robot.outer_r
     nj = robot.joint_R.shape[0]

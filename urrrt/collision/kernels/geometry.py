@@ -8,7 +8,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.layout import JIT, JIT_INLINE
+from urrrt.collision.kernels.layout import JIT
 
 
 @numba.njit(**JIT)
@@ -120,44 +120,6 @@ def box_sdist(px, py, pz, c, R, half):
     if out2 > 0.0:
         return np.sqrt(out2)
     return inside
-
-
-@numba.njit(**JIT_INLINE)
-def box_scalars(c, R, half, b):
-    """Box b of the (O, 3) centres ``c``, (O, 3, 3) rotations ``R`` and (O, 3) half
-    extents ``half`` as a tuple of 15 scalars (centre, rotation row by row, half
-    extents) for :func:`box_sdist_scalars`: read once per pair, it spares the three row
-    views (an atomic reference count each) and the arrays of every box distance call."""
-    return (
-        c[b, 0], c[b, 1], c[b, 2],
-        R[b, 0, 0], R[b, 0, 1], R[b, 0, 2],
-        R[b, 1, 0], R[b, 1, 1], R[b, 1, 2],
-        R[b, 2, 0], R[b, 2, 1], R[b, 2, 2],
-        half[b, 0], half[b, 1], half[b, 2],
-    )
-
-
-@numba.njit(**JIT)
-def box_sdist_scalars(px, py, pz, box):
-    """:func:`box_sdist` of the point (px, py, pz) to a box given as
-    :func:`box_scalars`' tuple; the same arithmetic in the same order (bit-identical)."""
-    d0 = px - box[0]
-    d1 = py - box[1]
-    d2 = pz - box[2]
-    # unrolled: a tuple read at a loop index would be spilled to the stack on every call
-    e0 = abs(box[3] * d0 + box[6] * d1 + box[9] * d2) - box[12]
-    e1 = abs(box[4] * d0 + box[7] * d1 + box[10] * d2) - box[13]
-    e2 = abs(box[5] * d0 + box[8] * d1 + box[11] * d2) - box[14]
-    out2 = 0.0
-    if e0 > 0.0:
-        out2 += e0 * e0
-    if e1 > 0.0:
-        out2 += e1 * e1
-    if e2 > 0.0:
-        out2 += e2 * e2
-    if out2 > 0.0:
-        return np.sqrt(out2)
-    return max(e0, e1, e2)
 
 
 @numba.njit(**JIT)

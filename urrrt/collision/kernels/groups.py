@@ -21,12 +21,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from urrrt.collision.kernels.geometry import (
-    box_closest_dir,
-    box_sdist,
-    box_sdist_scalars,
-    to_world,
-)
+from urrrt.collision.kernels.geometry import box_closest_dir, box_sdist, to_world
 from urrrt.collision.kernels.gjk import GJK_TOL, gjk_lower_bound
 from urrrt.collision.kernels.layout import JIT, JIT_INLINE, PAIR_BOX, unpack_args
 
@@ -60,14 +55,14 @@ def member_sphere_bound(cw, a, m, robot, obstacles, coarse_clearance, below):
 
 
 @numba.njit(**JIT_INLINE)
-def group_box_bound(cw, o, outer_r, box):
-    """Lower bound (m, padding not subtracted) of the distance from a robot geometry to
-    every member of a group: its outer sphere (row o of the world sphere centres cw
-    (S, 3), radius ``outer_r`` m) against the group's box (``geometry.box_scalars``).
-
-    Scalars and one array, not the robot and obstacle packs: numba counts a reference
-    of every array of an inlined call's arguments each time it runs."""
-    return box_sdist_scalars(cw[o, 0], cw[o, 1], cw[o, 2], box) - outer_r
+def group_box_bound(cw, a, b, robot, obstacles):
+    """Lower bound (m, padding not subtracted) of the distance from robot geometry a to
+    every member of group b: its outer sphere against the group's box."""
+    gb = obstacles.group_box[b]
+    o = robot.outer[a]
+    coarse = box_sdist(cw[o, 0], cw[o, 1], cw[o, 2], obstacles.box_c[gb], obstacles.box_R[gb],
+                       obstacles.box_half[gb])
+    return coarse - robot.outer_r[a]
 
 
 @numba.njit(**JIT_INLINE)
