@@ -50,10 +50,10 @@ def _trimesh(geom):
         pass
     import trimesh
 
-    v = np.asarray(geom.vertices(), dtype=float)
-    tris = [geom.tri_indices(i) for i in range(geom.num_tris)]
-    f = np.array([[t[0], t[1], t[2]] for t in tris], dtype=np.int64).reshape(-1, 3)
-    mesh = trimesh.Trimesh(v, f, process=True)
+    from urrrt.collision.bvh import mesh_triangles
+
+    mesh = trimesh.Trimesh(np.asarray(geom.vertices(), dtype=float), mesh_triangles(geom),
+                           process=True)
     out = mesh if mesh.is_watertight else None
     try:
         _MESHES[geom] = out

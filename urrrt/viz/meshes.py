@@ -58,10 +58,9 @@ def cluster_vertices(vertices: np.ndarray, faces: np.ndarray,
 
 def _bvh_arrays(bvh) -> tuple[np.ndarray, np.ndarray]:
     """(V, 3) vertices m and (F, 3) faces of a coal BVH mesh."""
-    vertices = np.asarray(bvh.vertices(), dtype=float)
-    faces = np.array([[t[0], t[1], t[2]] for t in map(bvh.tri_indices, range(bvh.num_tris))],
-                     dtype=np.int64).reshape(-1, 3)
-    return vertices, faces
+    from urrrt.collision.bvh import mesh_triangles
+
+    return np.asarray(bvh.vertices(), dtype=float), mesh_triangles(bvh)
 
 
 def _cache_file(geom: pin.GeometryObject, voxel: float) -> Path | None:
